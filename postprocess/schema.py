@@ -32,6 +32,11 @@ Simulation files add
   /interface/P1, /interface/P2     (N)   N   bar-face <-> specimen contact forces, compression +
   /bars/incident_face_x            (N)   m   x of the incident bar's specimen face
   /bars/transmitted_face_x         (N)   m   x of the transmitter bar's specimen face
+  /bars/incident_gauge_velocity    (N)   m/s x velocity of the incident gauge link at each whole step
+  /bars/transmitted_gauge_velocity (N)   m/s same, transmitter bar (the mean of the link's two elements);
+                                             -EF*strain*velocity is the exact energy flux (power, +x)
+                                             through the link of the discrete chain (optional: older
+                                             files have none)
   /snapshots/time                  (M)   s
   /snapshots/grain_position        (M, G, 2)  m      /snapshots/grain_velocity (M, G, 2) m/s
   /snapshots/grain_rotation        (M, G)     rad
@@ -92,6 +97,7 @@ VOLATILE_ATTRS = ("created", "wall_time_s", "sim_wall_time_s", "command")
 UNITS = {
     "time": "s", "bars/incident_gauge_strain": "1", "bars/transmitted_gauge_strain": "1",
     "interface/P1": "N", "interface/P2": "N", "bars/incident_face_x": "m", "bars/transmitted_face_x": "m",
+    "bars/incident_gauge_velocity": "m/s", "bars/transmitted_gauge_velocity": "m/s",
     "snapshots/time": "s", "snapshots/grain_position": "m", "snapshots/grain_velocity": "m/s",
     "snapshots/grain_rotation": "rad", "snapshots/bond_intact": "1", "energy/time": "s",
     "failures/time": "s", "failures/bond": "1", "failures/grain1": "1", "failures/grain2": "1",
@@ -339,7 +345,8 @@ MAX_SAMPLES = 2 ** 22
 #   N samples of /time, Me of /energy/time, M of /snapshots/time, G grains, B bonds, F failures
 SHAPES = {"time": ("N",), "bars/incident_gauge_strain": ("N",), "bars/transmitted_gauge_strain": ("N",),
           "interface/P1": ("N",), "interface/P2": ("N",), "bars/incident_face_x": ("N",),
-          "bars/transmitted_face_x": ("N",),
+          "bars/transmitted_face_x": ("N",), "bars/incident_gauge_velocity": ("N",),
+          "bars/transmitted_gauge_velocity": ("N",),
           "snapshots/time": ("M",), "snapshots/grain_position": ("M", "G", 2),
           "snapshots/grain_velocity": ("M", "G", 2),
           "snapshots/grain_rotation": ("M", "G"), "snapshots/bond_intact": ("M", "B"),

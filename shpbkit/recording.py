@@ -4,7 +4,8 @@ progress line and the energy total.  An adapter fills a :class:`Recording` and h
 
   * signals (every step it = 0 .. n_steps-1, at t = it*dt): ``time``, ``eps_i``, ``eps_t``
     (gauge strains, tension positive), ``P1``, ``P2`` [N] (compression positive), ``x1``, ``x2``
-    [m] (bar face positions);
+    [m] (bar face positions), ``v_i``, ``v_t`` [m/s] (x velocity of each gauge link at the whole
+    step: the mean of its two elements'; with the link force it gives the chain's exact energy flux);
   * snapshots every ``every`` steps (it % every == 0): grain positions [m], velocities [m/s],
     rotations [rad], which bonds are intact, and the energy terms [J] of postprocess.schema;
   * failures: (time [s], bond index, mode, N [N], tau [N]) in the order they happened.
@@ -18,7 +19,7 @@ import numpy as np
 
 from .engines import messages
 
-SIGNALS = ("time", "eps_i", "eps_t", "P1", "P2", "x1", "x2")
+SIGNALS = ("time", "eps_i", "eps_t", "P1", "P2", "x1", "x2", "v_i", "v_t")
 
 
 def energy_terms():
@@ -27,9 +28,11 @@ def energy_terms():
 
 
 class Recording:
-    """Buffers of one run of ``model`` with time step ``dt`` [s]."""
+    """Buffers of one run of ``model`` with time step ``dt`` [s].  ``emit`` (optional) receives the
+    progress lines (:meth:`tick`); None: no progress."""
 
-    def __init__(self, model, dt: float):
+    def __init__(self, model, dt: float, emit=None):
+        self.emit = emit
         p = model.params
         self.dt = dt
         self.n_steps = int(math.ceil(p.duration / dt))
@@ -53,6 +56,11 @@ class Recording:
 
     def progress_due(self, it: int) -> bool:
         return it % self.progress_every == 0 or it == self.n_steps - 1
+
+    def tick(self, it: int) -> None:
+        """After step ``it``: emit the progress line when one is due (and progress is wanted)."""
+        if self.emit is not None and self.progress_due(it):
+            self.emit(self.progress_line(it))
 
     def progress_line(self, it: int) -> str:
         return messages.progress(it, self.n_steps, it * self.dt, len(self.failures))

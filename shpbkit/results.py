@@ -33,6 +33,7 @@ def write_run(model: M.Model, out: str, rec: Recording, run_attrs: Dict, engine:
     ds = {"time": sig["time"], "bars/incident_gauge_strain": sig["eps_i"],
           "bars/transmitted_gauge_strain": sig["eps_t"], "interface/P1": sig["P1"], "interface/P2": sig["P2"],
           "bars/incident_face_x": sig["x1"], "bars/transmitted_face_x": sig["x2"],
+          "bars/incident_gauge_velocity": sig["v_i"], "bars/transmitted_gauge_velocity": sig["v_t"],
           "snapshots/time": snap_t, "snapshots/grain_position": gpos, "snapshots/grain_velocity": gvel,
           "snapshots/grain_rotation": grot, "snapshots/bond_intact": intact, "energy/time": snap_t}
     for k, v in energy.items():

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import operator
 import os
-import time
 
 import numpy as np
 
@@ -35,8 +34,8 @@ from yade.minieigenHP import Vector3
 
 from shpbkit import model as M
 from shpbkit.criterion import envelope, failure_mode, violated
+from shpbkit.engines.base import user_command
 from shpbkit.recording import Recording
-from shpbkit.results import write_run
 
 BIG = 1e30  # adhesion [N] of bonds that the engine must never break by itself
 _PEN = operator.attrgetter("penetrationDepth")
@@ -318,7 +317,7 @@ class Scene:
 
 
 # ---------------------------------------------------------------------------------------------------
-# one run
+# one run: the engine's part of the run template (shpbkit.engines.base.Engine.run)
 # ---------------------------------------------------------------------------------------------------
 ENGINE_KNOBS = {"out": "", "progress": 1}   # table columns that are not model parameters
 
@@ -327,14 +326,12 @@ def _print(line: str):
     print(line, flush=True)
 
 
-def run(model: M.Model, out: str, progress: bool = True, description: str = "", command=None, emit=_print):
-    """Run the model for params.duration and write the result file ``out`` (atomically)."""
+def simulate(model: M.Model, rec: Recording, options=None, emit=_print) -> dict:
+    """Build the YADE scene of ``model`` and advance it ``rec.n_steps`` steps of ``rec.dt``,
+    filling ``rec``; returns YADE's own /run attributes."""
     p = model.params
-    t_wall = time.time()
-    dt_crit = M.critical_time_step(model)
-    dt = M.time_step(model)
+    dt = rec.dt
     sc = Scene(model, dt)
-    rec = Recording(model, dt)
     nsteps, every = rec.n_steps, rec.every
     sig = rec.sig
     snap_t, gpos, gvel, grot, intact = rec.snap_t, rec.grain_position, rec.grain_velocity, rec.grain_rotation, \
@@ -342,23 +339,31 @@ def run(model: M.Model, out: str, progress: bool = True, description: str = "", 
     energy = rec.energy
     rec.failures = sc.failures
     a2 = model.element_length / 2
-    lattice = p.specimen != "none"   # a lattice or a packing between the bars
-    check = lattice
+    has_specimen = p.specimen != "none"   # a lattice or a packing between the bars
     damp = p.alpha > 0 or p.beta > 0
     EF = p.bar_EF
     bodies = O.bodies
     grains = sc.grains
+    gauge_i = [bodies[b].state for b in sc.g_inc]
+    gauge_t = [bodies[b].state for b in sc.g_tr]
+    forces = O.forces
+
+    def whole_step_vx(states, ids):
+        """Mean x velocity of a link's two elements at the whole step: v(it) = v(it+1/2) - F(it) dt/(2m)."""
+        return 0.5 * sum(st.vel[0] - forces.f(b)[0] * dt / (2 * st.mass) for st, b in zip(states, ids))
 
     def record(it):
         """After YADE's step `it`: forces of step it, positions x(it+1), velocities v(it+1/2);
         positions are recorded at x(it) = x(it+1) - v(it+1/2) dt, grain velocities at the whole
         step, v(it) = v(it+1/2) - F(it) dt/(2m)."""
-        if check:
+        if has_specimen:
             sc.check_bonds()
         sig["time"][it] = it * dt
         sig["eps_i"][it] = sc.link_force(sc.g_inc) / EF
         sig["eps_t"][it] = sc.link_force(sc.g_tr) / EF
-        if lattice:
+        sig["v_i"][it] = whole_step_vx(gauge_i, sc.g_inc)
+        sig["v_t"][it] = whole_step_vx(gauge_t, sc.g_tr)
+        if has_specimen:
             sig["P1"][it] = sc.face_force(sc.inc_face, -1.0)
             sig["P2"][it] = sc.face_force(sc.tr_face, +1.0)
         else:
@@ -370,7 +375,6 @@ def run(model: M.Model, out: str, progress: bool = True, description: str = "", 
         if it % every == 0:
             k = it // every
             snap_t[k] = it * dt
-            forces = O.forces
             for n_, g in enumerate(grains):
                 st = bodies[g].state
                 v, f = st.vel, forces.f(g)
@@ -381,8 +385,7 @@ def run(model: M.Model, out: str, progress: bool = True, description: str = "", 
             intact[k] = sc.alive
             for name, v in sc.energies().items():
                 energy[name][k] = v
-        if progress and rec.progress_due(it):
-            emit(rec.progress_line(it))
+        rec.tick(it)
 
     # The recorder runs from Python between YADE's steps (cheaper than a PyRunner, and the same
     # forces: it sees step N's interaction forces, and a bond it breaks is cohesionless from step
@@ -393,28 +396,15 @@ def run(model: M.Model, out: str, progress: bool = True, description: str = "", 
         builtins._shpb_step = sc.apply_damping
     else:
         O.engines = [e for e in O.engines if e is not sc.runner]
-    t_sim = time.time()
     step = O.step
-    for it in range(nsteps):
-        step()
-        record(it)
-    t_sim = time.time() - t_sim
-    builtins._shpb_step = lambda: None
-    rec.finish()
-    run_attrs = dict(dt=dt, critical_dt=dt_crit, n_steps=nsteps, snapshot_every=every,
-                     wall_time_s=time.time() - t_wall, sim_wall_time_s=t_sim,
-                     integrator="YADE NewtonIntegrator (leapfrog), damping=0",
-                     contact_law="Law2_ScGeom6D_CohFrictPhys_CohesionMoment + kit parabolic criterion")
-    write_run(model, out, rec, run_attrs, "yade", engine_version(), description, options={}, command=command)
-    return out
-
-
-def run_job(job, emit):
-    """The kit's entry (shpbkit.engines.child): one job (shpbkit.engines.messages.Job) -> one file."""
-    from shpbkit.params import parse_params
-    model = M.build_model(parse_params(job.params))
-    return run(model, job.out, progress=job.progress, description=job.description, command=job.command,
-               emit=emit)
+    try:
+        for it in range(nsteps):
+            step()
+            record(it)
+    finally:
+        builtins._shpb_step = lambda: None
+    return dict(integrator="YADE NewtonIntegrator (leapfrog), damping=0",
+                contact_law="Law2_ScGeom6D_CohFrictPhys_CohesionMoment + kit parabolic criterion")
 
 
 def read_table_row(table_line=None):
@@ -437,7 +427,10 @@ def run_table(table):
         description = ""
     if len(description) >= 2 and description[0] == description[-1] and description[0] in "'\"":
         description = description[1:-1]  # YADE keeps a quoted description's quotes; the kit's reader drops them
+    from shpbkit.engines import get_engine
+    from shpbkit.engines.messages import Job
     params = parse_params({k: getattr(table, k) for k in DEFAULTS.to_full_dict()})
     out = os.path.abspath(table.out or ((description or "shpb_base") + ".h5"))
-    run(M.build_model(params), out, progress=bool(table.progress), description=description)
-    return out
+    job = Job(engine="yade", params=params.to_dict(), out=out, description=description,
+              progress=bool(table.progress), command=user_command())
+    return get_engine("yade").run(job, _print)

@@ -7,7 +7,7 @@ import math
 import os
 import sys
 from dataclasses import dataclass, fields
-from typing import Dict, FrozenSet, Iterable, List, Tuple
+from typing import Dict, FrozenSet, Iterable, List, Optional, Tuple
 
 from ..errors import OptionError, ParameterError
 from ..params import Params
@@ -130,8 +130,15 @@ class Engine:
     ``name``          the registry name (``--engine NAME``), also the result file's ``engine`` attribute;
     ``description``   one line for ``--help``;
     ``adapter``       the module (dotted name, importable from the kit's root) that runs in the engine
-                      process: ``adapter.run_job(job, emit)`` maps the model onto the engine, runs it,
-                      and writes the result through :func:`shpbkit.results.write_run`;
+                      process and maps the model onto the engine.  It provides
+                      ``engine_version() -> str`` and ``simulate(model, rec, options, emit) -> dict``:
+                      build the scene from ``model`` (:class:`shpbkit.model.Model`), advance it
+                      ``rec.n_steps`` steps of ``rec.dt``, fill ``rec``
+                      (:class:`shpbkit.recording.Recording`: signals every step, snapshots,
+                      energies, ``rec.fail(...)``, ``rec.tick(it)`` for progress) and return the
+                      engine's own /run attributes (None on an MPI rank that writes nothing);
+                      optionally ``relaunch(job, options, emit) -> bool`` (True: it ran the job
+                      itself, e.g. again under mpirun).  Everything else is :meth:`run`'s;
     ``capabilities``  what it can do, from :data:`CAPABILITIES` (damping, bond shear springs, MPI,
                       persistent processes);
     ``option_names``  the :class:`EngineOptions` fields it reads (stored in its results).
@@ -150,7 +157,10 @@ class Engine:
 
     ``run(job, emit)`` is called in the engine process (never in the kit's own): it imports the
     adapter there, so that no module of the engine-neutral package imports an engine.  ``emit``
-    writes one protocol line (shpbkit.engines.messages) to the kit.
+    writes one protocol line (shpbkit.engines.messages) to the kit.  It is the run template, the
+    same for every engine: parse the job, check it, build the model once, the time step, a
+    :class:`~shpbkit.recording.Recording`, ``adapter.simulate``, the energy total, and the result
+    file through :func:`shpbkit.results.write_run` with this engine's name and version.
     """
     name: str = ""
     description: str = ""
@@ -196,9 +206,41 @@ class Engine:
         return [PYTHON, "-m", "shpbkit.engines.child"] + (["--serve"] if serve else [])
 
     # ---- in the engine's process -------------------------------------------------------------
-    def run(self, job, emit) -> str:
+    def load_adapter(self):
         import importlib
-        return importlib.import_module(self.adapter).run_job(job, emit)
+        return importlib.import_module(self.adapter)
+
+    def run(self, job, emit) -> Optional[str]:
+        """The run template (module docstring of :class:`Engine`); returns the result path (None on
+        an MPI rank that writes nothing)."""
+        import time
+        from .. import model as M
+        from ..params import parse_params
+        from ..recording import Recording
+        from ..results import write_run
+        t_wall = time.time()
+        params = parse_params(job.params)
+        options = EngineOptions.from_dict(job.options)
+        self.check(params, options)          # also when a job comes from elsewhere than run_case
+        adapter = self.load_adapter()
+        relaunch = getattr(adapter, "relaunch", None)
+        if relaunch is not None and relaunch(job, options, emit):
+            return job.out
+        model = M.build_model(params)        # once per run
+        dt_crit = M.critical_time_step(model)
+        dt = M.time_step(model)
+        rec = Recording(model, dt, emit if job.progress else None)
+        t_sim = time.time()
+        own = adapter.simulate(model, rec, options, emit)
+        t_sim = time.time() - t_sim
+        if own is None:                       # an MPI rank other than 0
+            return None
+        rec.finish()
+        run_attrs = dict(dt=dt, critical_dt=dt_crit, n_steps=rec.n_steps, snapshot_every=rec.every)
+        run_attrs.update(own)
+        run_attrs.update(wall_time_s=time.time() - t_wall, sim_wall_time_s=t_sim)
+        return write_run(model, job.out, rec, run_attrs, self.name, adapter.engine_version(), job.description,
+                         options=self.stored_options(options), command=job.command)
 
     def __repr__(self):
         return f"<engine {self.name}: {', '.join(sorted(self.capabilities))}>"

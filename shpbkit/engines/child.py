@@ -51,7 +51,17 @@ def emit(line: str):
 
 def run_one(job):
     from . import get_engine
-    return get_engine(job.engine).run(job, emit)
+    eng = get_engine(job.engine)
+    # The engine's libraries are imported with SIGTERM blocked: a SIGTERM that arrives during
+    # their (C-level) initialisation is then delivered after it, as SystemExit in Python code, so
+    # that the temporary folder and a partial result are still removed (measured: killed during
+    # YADE's import, the process ended without its `finally`).
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        eng.load_adapter()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    return eng.run(job, emit)
 
 
 def main(argv=None) -> int:

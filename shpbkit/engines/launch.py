@@ -57,7 +57,11 @@ def prepare(p: Params, engine="yade", options: Optional[EngineOptions] = None):
     options = DEFAULT_OPTIONS if options is None else options
     eng.check(p, options)
     model = build_model(p)
-    time_step(model)          # ParameterError if dt is above the critical step
+    if p.dt > 0:
+        # ParameterError if dt is above the critical step.  (The default dt, dt_safety times the
+        # critical step, needs no check: the eigenproblem is then solved once, in the engine
+        # process, single-threaded, so its value does not depend on the caller's BLAS threads.)
+        time_step(model)
     return eng, options, model
 
 

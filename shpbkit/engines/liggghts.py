@@ -25,5 +25,9 @@ class LiggghtsEngine(Engine):
                                  "(a random packing runs on yade)")
         super().check(params, options)
 
+    def run(self, job, emit):
+        # its adapter still carries its own copy of the run template (run_job)
+        return self.load_adapter().run_job(job, emit)
+
     def environment(self, options: EngineOptions = DEFAULT_OPTIONS):
         return dict(SERIAL_MPI_ENV) if options.mpi_ranks == 1 else {}

@@ -14,27 +14,21 @@ class ToyEngine(Engine):
     option_names = ()
 
 
-def run_job(job, emit):
+def engine_version():
+    return "toy 0"
+
+
+def simulate(model, rec, options, emit):
     from shpbkit import model as M
-    from shpbkit.params import parse_params
-    from shpbkit.recording import Recording
-    from shpbkit.results import write_run
-    model = M.build_model(parse_params(job.params))
-    dt = M.time_step(model)
-    rec = Recording(model, dt)
     v = model.velocity[:, 0]
     e_kin = 0.5 * float(np.sum(model.mass[model.kind == M.STRIKER] * v[model.kind == M.STRIKER] ** 2))
     for it in range(rec.n_steps):
-        rec.sig["time"][it] = it * dt
+        rec.sig["time"][it] = it * rec.dt
         k = rec.snapshot(it)
         if k is not None:
-            rec.snap_t[k] = it * dt
+            rec.snap_t[k] = it * rec.dt
             rec.grain_position[k] = model.pos[model.ids_grains]
             rec.bond_intact[k] = 1
             rec.energy["kinetic_striker"][k] = e_kin
-        if job.progress and rec.progress_due(it):
-            emit(rec.progress_line(it))
-    rec.finish()
-    write_run(model, job.out, rec, {"dt": dt, "n_steps": rec.n_steps, "snapshot_every": rec.every}, "toy",
-              "toy 0", job.description, options=job.options, command=job.command)
-    return job.out
+        rec.tick(it)
+    return {}
