@@ -208,11 +208,8 @@ def bond_utilisation(result: Mapping) -> Optional[Dict[str, float]]:
     N = kn_b * (np.hypot(d[..., 0], d[..., 1]) - L0)
     us = np.einsum("mbk,bk->mb", d - d0[None], t0) - 0.5 * L0 * (rot[:, i] + rot[:, j])
     tau = ks_b * np.abs(us)
-    bm = np.sqrt(1.0 + n) - 1.0
-    env = bm * St * (St - N)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u_s = np.where(env > 0, tau / np.sqrt(np.where(env > 0, env, 1.0)), np.inf)
-    u = np.where(intact, np.maximum(N / St, u_s), -np.inf)
+    from shpbkit.criterion import Criterion     # the engines' criterion (numpy only)
+    u = np.where(intact, Criterion(n).utilisation(N, tau, St), -np.inf)
     m_, b_ = divmod(int(np.argmax(u)), u.shape[1])
     if not u[m_, b_] > -np.inf:
         return None

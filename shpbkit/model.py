@@ -123,9 +123,15 @@ class Model:
         return self.n_striker * self.element_mass
 
     @property
+    def criterion(self):
+        """The bonds' failure criterion (:class:`shpbkit.criterion.Criterion` of ``params.n``)."""
+        from .criterion import Criterion
+        return Criterion.of(self.params)
+
+    @property
     def bm(self) -> float:
-        """Parabolic-criterion factor (m - 1) with m = sqrt(1 + n)."""
-        return math.sqrt(1.0 + self.params.n) - 1.0
+        """Parabolic-criterion factor (m - 1) with m = sqrt(1 + n): ``criterion.m_minus_1``."""
+        return self.criterion.m_minus_1
 
 
 def lattice_positions(s: float, D: float, x0: float = 0.0, n_side: int = N_SIDE):
