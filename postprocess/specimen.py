@@ -208,7 +208,7 @@ def bond_utilisation(result: Mapping) -> Optional[Dict[str, float]]:
     N = kn_b * (np.hypot(d[..., 0], d[..., 1]) - L0)
     us = np.einsum("mbk,bk->mb", d - d0[None], t0) - 0.5 * L0 * (rot[:, i] + rot[:, j])
     tau = ks_b * np.abs(us)
-    from shpbkit.criterion import Criterion     # the engines' criterion (numpy only)
+    from .criterion import Criterion             # the engines' criterion
     u = np.where(intact, Criterion(n).utilisation(N, tau, St), -np.inf)
     m_, b_ = divmod(int(np.argmax(u)), u.shape[1])
     if not u[m_, b_] > -np.inf:

@@ -14,8 +14,10 @@ import os
 from typing import List, Optional
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# an engine is covered by its whole folder (its adapter, scripts, C++ add-on sources)
 SOURCES = ("shpbkit/*.py", "shpbkit/engines/*.py", "shpbkit/calibration.json", "shpbkit/packings/*",
-           "yade_scripts/*.py", "liggghts_inputs/*.py", "postprocess/schema.py", "postprocess/provenance.py")
+           "yade_scripts/**/*", "liggghts_inputs/**/*", "postprocess/schema.py", "postprocess/provenance.py",
+           "postprocess/criterion.py")
 # batch and report tools: they choose and summarise runs, they do not compute one
 NOT_PHYSICS = {"shpbkit/sweep.py", "shpbkit/reproduce.py", "shpbkit/resolution.py", "shpbkit/bench.py",
                "shpbkit/crosscheck.py", "shpbkit/executors.py", "shpbkit/cli.py", "shpbkit/calibrate.py",
@@ -27,9 +29,10 @@ _CACHE: dict = {}
 def physics_files(root: str = ROOT) -> List[str]:
     out = set()
     for pat in SOURCES:
-        for f in glob.glob(os.path.join(root, pat)):
+        for f in glob.glob(os.path.join(root, pat), recursive=True):
             rel = os.path.relpath(f, root).replace(os.sep, "/")
-            if os.path.isfile(f) and rel not in NOT_PHYSICS and "__pycache__" not in rel:
+            if os.path.isfile(f) and rel not in NOT_PHYSICS and "__pycache__" not in rel \
+                    and not rel.endswith((".pyc", ".table")):
                 out.add(rel)
     return sorted(out)
 
