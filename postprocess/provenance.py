@@ -22,3 +22,14 @@ def kit_version(root: str = ROOT) -> str:
         return rev.stdout.strip() + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def user_command(argv=None) -> str:
+    """The user's command line as typed (``./shpb run ...`` shows as ``shpb run ...``), stored as
+    a result's ``command`` attribute."""
+    import shlex
+    import sys
+    argv = list(sys.argv if argv is None else argv)
+    if argv and argv[0].endswith(os.path.join("shpbkit", "cli.py")):
+        argv[0] = "shpb"
+    return shlex.join(argv)

@@ -20,12 +20,8 @@ import numpy as np
 from .params import READINGS, Params
 from . import calibration
 
-# body kinds
-STRIKER, INCIDENT, TRANSMITTED, GRAIN = 0, 1, 2, 3
-KIND_NAMES = ("striker", "incident", "transmitted", "grain")
-# interaction kinds
-LINK, STRIKER_CONTACT, BAR_CONTACT, BOND_AB, BOND_BD, FACE_CONTACT = range(6)
-INTERACTION_NAMES = ("bar_link", "striker_contact", "bar_bar_contact", "bond_ab", "bond_bd", "face_contact")
+from .kinds import (BAR_CONTACT, BOND_AB, BOND_BD, FACE_CONTACT, GRAIN, INCIDENT, INTERACTION_NAMES,  # noqa: F401
+                    KIND_NAMES, LINK, STRIKER, STRIKER_CONTACT, TRANSMITTED)
 
 N_SIDE = 7  # 7x7 corner grains + 6x6 centre grains = 85 (the default specimen_resolution)
 

@@ -12,7 +12,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from . import model as M
-from .engines.base import kit_version, user_command
+from postprocess.provenance import kit_version, user_command
 from .fingerprint import physics_sha256
 from .recording import Recording
 

@@ -41,7 +41,7 @@ EIGSH_MAXITER = 30          # implicit restarts before giving up (then the Gersh
 GERSHGORIN_SLACK = 1e-12    # relative widening of the Gershgorin bound against rounding
 _START_SEED = 20261214      # seed of eigsh's start vector (deterministic results)
 
-_GRAIN = 3  # shpbkit.model.GRAIN (not imported: model.py imports this module lazily)
+from .kinds import GRAIN as _GRAIN  # noqa: E402
 
 
 def _dofs(model):

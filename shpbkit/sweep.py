@@ -364,7 +364,7 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
     address (tcp://HOST:PORT) to run every run on that cluster instead of the local pool
     (shpbkit.executors, docs/cluster.md).  Returns the sweep summary dict (also written to
     DIR/sweep.json); ``summary['failed']`` lists the failed runs."""
-    from .engines import ENGINES
+    from .engines import REGISTRY as ENGINES
     from .executors import check_address, make_executor
     if engine not in ENGINES:
         raise SweepError(f"engine {engine!r} is not known: expected one of {', '.join(ENGINES)}")
@@ -608,7 +608,7 @@ def cmd_sweep(args) -> int:
 
 
 def register(sub):
-    from .engines import ENGINES
+    from .engines import REGISTRY as ENGINES
     s = sub.add_parser(
         "sweep", help="run a yade-batch table port-free, N jobs at once, resumable; summary CSV/JSON and Figs. 6, 7",
         description="Run every row of a yade-batch parameter table (e.g. yade_scripts/table1.table, the paper's "

@@ -14,31 +14,13 @@ module in this package and one entry below (docs/engines.md shows a skeleton).
 """
 from __future__ import annotations
 
-from typing import Dict, List
-
-from ..errors import UnknownEngine
-from .base import (DEFAULT_OPTIONS, PYTHON, ROOT, Engine, EngineOptions, in_private_netns,  # noqa: F401
-                   kit_version, parse_options, private_netns_works)
+from .base import (DEFAULT_OPTIONS, PYTHON, REGISTRY, ROOT, Engine, EngineOptions, get_engine,  # noqa: F401
+                   in_private_netns, kit_version, names, parse_options, private_netns_works, register)
 from .liggghts import LiggghtsEngine
 from .yade import YadeEngine, yade_pythonpath  # noqa: F401
 
-REGISTRY: Dict[str, Engine] = {e.name: e for e in (
-    YadeEngine(),
-    LiggghtsEngine(),
-)}
-ENGINES = REGISTRY  # the name the sweep uses
-
-
-def names() -> List[str]:
-    return list(REGISTRY)
-
-
-def get_engine(name: str) -> Engine:
-    """The registered engine called ``name``; UnknownEngine (a KitError) lists the known names."""
-    try:
-        return REGISTRY[name]
-    except (KeyError, TypeError):
-        raise UnknownEngine(f"engine {name!r} is not known: expected one of {', '.join(REGISTRY)}") from None
-
+# the registry: one line per engine
+register(YadeEngine())
+register(LiggghtsEngine())
 
 from .launch import changed, engine_env, prepare, pump, run_case  # noqa: E402,F401

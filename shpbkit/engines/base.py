@@ -9,7 +9,7 @@ import sys
 from dataclasses import dataclass, fields
 from typing import Dict, FrozenSet, Iterable, List, Optional, Tuple
 
-from ..errors import OptionError, ParameterError
+from ..errors import OptionError, ParameterError, UnknownEngine
 from ..params import Params
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -246,8 +246,35 @@ class Engine:
         return f"<engine {self.name}: {', '.join(sorted(self.capabilities))}>"
 
 
+# ---------------------------------------------------------------------------------------------------
+# the registry: filled by shpbkit/engines/__init__.py (one line per engine); read by everything
+# else through get_engine() and names().  It lives here, beside the contract, so that neither the
+# contract nor the launcher imports the package that registers the engines.
+REGISTRY: Dict[str, "Engine"] = {}
+
+
+def register(engine: "Engine") -> "Engine":
+    """Add ``engine`` under its name (a second engine of the same name is refused)."""
+    if not engine.name or engine.name in REGISTRY:
+        raise ValueError(f"engine name {engine.name!r}: expected a new, non-empty name "
+                         f"(registered: {', '.join(REGISTRY) or 'none'})")
+    REGISTRY[engine.name] = engine
+    return engine
+
+
+def names() -> List[str]:
+    return list(REGISTRY)
+
+
+def get_engine(name: str) -> "Engine":
+    """The registered engine called ``name``; UnknownEngine (a KitError) lists the known names."""
+    try:
+        return REGISTRY[name]
+    except (KeyError, TypeError):
+        raise UnknownEngine(f"engine {name!r} is not known: expected one of {', '.join(REGISTRY)}") from None
+
+
 def _engines_with(cap: str):
-    from . import REGISTRY
     return [e for e in REGISTRY.values() if cap in e.capabilities]
 
 
@@ -261,16 +288,7 @@ def python_env(extra_paths: Iterable[str] = ()) -> Dict[str, str]:
     return env
 
 
-def user_command(argv=None) -> str:
-    """The user's command line as typed (``./shpb run ...`` shows as ``shpb run ...``)."""
-    import shlex
-    argv = list(sys.argv if argv is None else argv)
-    if argv and argv[0].endswith(os.path.join("shpbkit", "cli.py")):
-        argv[0] = "shpb"
-    return shlex.join(argv)
-
-
-from postprocess.provenance import kit_version  # noqa: E402,F401  (one implementation for runs and lab records)
+from postprocess.provenance import kit_version, user_command  # noqa: E402,F401  (one implementation for runs and lab records)
 
 
 def in_private_netns(cmd):

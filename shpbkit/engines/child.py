@@ -50,7 +50,7 @@ def emit(line: str):
 
 
 def run_one(job):
-    from . import get_engine
+    from .base import get_engine
     eng = get_engine(job.engine)
     # The engine's libraries are imported with SIGTERM blocked: a SIGTERM that arrives during
     # their (C-level) initialisation is then delivered after it, as SystemExit in Python code, so

@@ -37,7 +37,7 @@ def changed(p: Params) -> Dict:
 
 def engine_env(engine, options: EngineOptions = DEFAULT_OPTIONS) -> Dict[str, str]:
     """The environment of an engine process: the kit on PYTHONPATH, the engine's own variables."""
-    from . import get_engine
+    from .base import get_engine
     eng = get_engine(engine) if isinstance(engine, str) else engine
     env = python_env(eng.python_paths())
     env.update(eng.environment(options))
@@ -50,7 +50,7 @@ def prepare(p: Params, engine="yade", options: Optional[EngineOptions] = None):
     """Everything checked before a run starts: the engine exists, it can run these parameters with
     these options, the model builds (calibration found) and ``dt`` is not above the critical step.
     Returns (engine, options, model).  Raises the kit's one-line errors; writes nothing."""
-    from . import get_engine
+    from .base import get_engine
     from ..model import build_model, time_step
     refuse_retired_env()
     eng = get_engine(engine) if isinstance(engine, str) else engine
