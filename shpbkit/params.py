@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any, Dict, Iterable, Mapping
 
 from .errors import ParameterError
+from .validation import check, coerce as _coerce, spec
 
 SPECIMENS = ("lattice", "none", "packing")
 RESOLUTION_MAX = 141   # N_side <= 141: up to 141^2 + 140^2 = 39481 grains (docs/model.md, "Resolution and packings")
@@ -39,9 +39,7 @@ READINGS = {
 DEFAULT_READING = "paper"
 
 
-def _spec(default, unit, doc, lo=None, hi=None, lo_open=False, hi_open=False, kind=float, choices=None):
-    return field(default=default, metadata=dict(unit=unit, doc=doc, lo=lo, hi=hi, lo_open=lo_open,
-                                                hi_open=hi_open, kind=kind, choices=choices))
+_spec = spec
 
 
 @dataclass(frozen=True)
@@ -154,24 +152,7 @@ class _ParamDict(dict):
 
 
 def _check(f, value):
-    md = f.metadata
-    kind = md["kind"]
-    if kind is str:
-        if not isinstance(value, str) or value not in md["choices"]:
-            raise ParameterError(f.name, value, "one of " + ", ".join(repr(c) for c in md["choices"]))
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f.name, value, f"a number [{md['unit']}]")
-    if not math.isfinite(value):
-        raise ParameterError(f.name, value, "a finite number")
-    if kind is int and value != int(value):
-        raise ParameterError(f.name, value, "an integer")
-    lo, hi = md["lo"], md["hi"]
-    bad = (lo is not None and (value < lo or (md["lo_open"] and value == lo))) or \
-          (hi is not None and (value > hi or (md["hi_open"] and value == hi)))
-    if bad:
-        raise ParameterError(f.name, value, f"{'(' if md['lo_open'] else '['}{lo:g}, {hi:g}"
-                             f"{')' if md['hi_open'] else ']'} [{md['unit']}]")
+    check(f.name, f.metadata, value, ParameterError)
 
 
 FIELDS = {f.name: f for f in fields(Params)}
@@ -191,27 +172,7 @@ def coerce(key: str, value: Any):
     """Convert a value (possibly a string from the command line or a table) to the field's type."""
     if key not in FIELDS:
         raise ParameterError(key, value, "a parameter key: " + ", ".join(FIELDS))
-    kind = FIELDS[key].metadata["kind"]
-    if isinstance(value, str):
-        s = value.strip()
-        if kind is str:
-            if len(s) >= 2 and s[0] == s[-1] and s[0] in "'\"":
-                s = s[1:-1]
-            return s
-        try:
-            v = float(s)
-        except ValueError:
-            raise ParameterError(key, value, f"a number [{FIELDS[key].metadata['unit']}]") from None
-        if kind is int:
-            if not v.is_integer():   # also NaN and inf (int() of them raises)
-                raise ParameterError(key, value, "an integer")
-            return int(v)
-        return v
-    if kind is int and isinstance(value, float) and value.is_integer():
-        return int(value)
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    return value
+    return _coerce(key, FIELDS[key].metadata, value, ParameterError)
 
 
 def parse_params(values: Mapping[str, Any], base: Params | None = None, unknown_ok: bool = False) -> Params:

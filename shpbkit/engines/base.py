@@ -3,7 +3,6 @@ and the engine options (:class:`EngineOptions`), frozen and validated like the m
 docs/engines.md shows how to add an engine."""
 from __future__ import annotations
 
-import math
 import os
 import sys
 from dataclasses import dataclass, fields
@@ -11,6 +10,7 @@ from typing import Dict, FrozenSet, Iterable, List, Optional, Tuple
 
 from ..errors import OptionError, ParameterError, UnknownEngine
 from ..params import Params
+from ..validation import check, coerce, spec
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PYTHON = os.environ.get("SHPB_ENGINE_PYTHON", "/usr/bin/python3")
@@ -29,28 +29,21 @@ CAPABILITIES = (DAMPING, BOND_SHEAR, MPI, PERSISTENT)
 @dataclass(frozen=True)
 class EngineOptions:
     """Engine knobs that are not model parameters but do (or may) change a result's numbers.
-    Frozen and validated; stored in every result file (root attribute ``engine_options``, the
-    options the engine takes) and part of a sweep's run key.  No environment variable changes
-    them: they come only from here (``--engine-option KEY=VALUE`` on the command line)."""
-    mpi_ranks: int = 1               # processes of an MPI run [-] (engines with capability 'mpi')
-    face_radius: float = 300.0       # [m] LIGGGHTS: radius of the sphere that stands for a bar face
-    drop_bond_shear: bool = False    # accept that an engine without bond shear springs drops ks_kn
-
-    _DOC = {"mpi_ranks": ("-", "processes of an MPI run (1 = serial)", "an integer in [1, 64]"),
-            "face_radius": ("m", "radius of the sphere that stands for a flat bar face (LIGGGHTS; "
-                                 "docs/crosscheck.md has the measured effect)", "a number in [10, 10000] m"),
-            "drop_bond_shear": ("-", "run a lattice with ks_kn > 0 on an engine whose bonds have no shear "
-                                     "spring, without them (recorded in the result)", "0 or 1 (false/true)")}
+    Frozen and validated by the same framework as the model parameters (shpbkit.validation);
+    stored in every result file (root attribute ``engine_options``, the options the engine takes)
+    and part of a sweep's run key.  No environment variable changes them: they come only from here
+    (``--engine-option KEY=VALUE`` on the command line)."""
+    mpi_ranks: int = spec(1, "-", "processes of an MPI run (1 = serial; engines with capability 'mpi')",
+                          1, 64, kind=int)
+    face_radius: float = spec(300.0, "m", "radius of the sphere that stands for a flat bar face (LIGGGHTS; "
+                              "docs/crosscheck.md has the measured effect)", 10.0, 1e4)
+    drop_bond_shear: bool = spec(False, "-", "run a lattice with ks_kn > 0 on an engine whose bonds have no shear "
+                                 "spring, without them (recorded in the result)", kind=bool)
 
     def __post_init__(self):
-        if isinstance(self.mpi_ranks, bool) or not isinstance(self.mpi_ranks, int) or not 1 <= self.mpi_ranks <= 64:
-            raise OptionError("mpi_ranks", self.mpi_ranks, self._DOC["mpi_ranks"][2])
-        if (isinstance(self.face_radius, bool) or not isinstance(self.face_radius, (int, float))
-                or not math.isfinite(self.face_radius) or not 10.0 <= self.face_radius <= 1e4):
-            raise OptionError("face_radius", self.face_radius, self._DOC["face_radius"][2])
+        for f in fields(self):
+            check(f.name, f.metadata, getattr(self, f.name), OptionError)
         object.__setattr__(self, "face_radius", float(self.face_radius))
-        if not isinstance(self.drop_bond_shear, bool):
-            raise OptionError("drop_bond_shear", self.drop_bond_shear, self._DOC["drop_bond_shear"][2])
 
     def to_dict(self) -> Dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -68,7 +61,7 @@ class EngineOptions:
 
     @classmethod
     def describe(cls) -> str:
-        return "\n".join(f"  {f.name:<16} default {f.default!r:<8} [{cls._DOC[f.name][0]}]  {cls._DOC[f.name][1]}"
+        return "\n".join(f"  {f.name:<16} default {f.default!r:<8} [{f.metadata['unit']}]  {f.metadata['doc']}"
                          for f in fields(cls))
 
 
@@ -79,21 +72,7 @@ def _coerce_option(key: str, text: str):
     names = {f.name: f for f in fields(EngineOptions)}
     if key not in names:
         raise OptionError(key, text, "an engine option: one of " + ", ".join(sorted(names)))
-    kind = type(names[key].default)
-    t = text.strip()
-    try:
-        if kind is bool:
-            low = t.lower()
-            if low in ("1", "true", "yes", "on"):
-                return True
-            if low in ("0", "false", "no", "off"):
-                return False
-            raise ValueError(t)
-        if kind is int:
-            return int(t)
-        return float(t)
-    except ValueError:
-        raise OptionError(key, text, EngineOptions._DOC[key][2]) from None
+    return coerce(key, names[key].metadata, text, OptionError)
 
 
 def parse_options(items: Iterable[str], base: EngineOptions = DEFAULT_OPTIONS) -> EngineOptions:
