@@ -1,11 +1,41 @@
 """One kit_version for simulations and lab records: the checkout's commit, '-dirty' with uncommitted
 changes to tracked files, 'unknown' outside git."""
+import os
 import subprocess
+
+import numpy as np
 
 import postprocess.lab
 import shpbkit.engines
 import shpbkit.results
 from postprocess.provenance import kit_version
+
+
+def _checkout_version():
+    """The checkout's commit as git itself tells it (independent of kit_version's code)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    head = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True).stdout.strip()
+    return head + ("-dirty" if dirty else "")
+
+
+def test_a_simulation_file_records_the_checkout_commit_and_its_command(tmp_path):
+    """write_run (the engines' writer) stores the commit git reports and the command line it is
+    given; a file of the toy recording (no engine: nothing moves) is enough."""
+    from postprocess.schema import read_result
+    from shpbkit import model as M
+    from shpbkit.params import parse_params
+    from shpbkit.recording import Recording
+    model = M.build_model(parse_params({"duration": 2e-6, "specimen": "none"}))
+    rec = Recording(model, 1e-7).finish()
+    rec.sig["time"][:] = np.arange(rec.n_steps) * 1e-7
+    out = shpbkit.results.write_run(model, str(tmp_path / "r.h5"), rec, {"dt": 1e-7}, "toy", "toy 0",
+                                    command="shpb run --out r.h5")
+    r = read_result(out)
+    a = r["attrs"]
+    assert a["kit_version"] == _checkout_version() != "unknown"
+    assert a["command"] == "shpb run --out r.h5" and a["engine"] == "toy" and a["engine_version"] == "toy 0"
 
 
 def test_one_implementation_serves_runs_and_lab_records():
