@@ -79,3 +79,14 @@ def test_socket_detector_sees_yade_executable_ports(tmp_path, yade_available):
     script.write_text("import time\ntime.sleep(3)\n")
     seen, rc = control(["yade", "-n", "-x", str(script)], cwd=str(tmp_path))
     assert seen >= 2, "the detector saw fewer than 2 listening sockets of `yade -n -x` (expected 9000, 21000)"
+
+
+def test_the_command_runs_its_own_code_from_any_folder(tmp_path):
+    """Started from a folder that holds a package named shpbkit (another checkout, a user's
+    folder), ./shpb still runs this checkout's code: the current folder is not on its module path."""
+    fake = tmp_path / "shpbkit"
+    fake.mkdir()
+    (fake / "__init__.py").write_text("")
+    (fake / "cli.py").write_text("print('HIJACKED')\n")
+    r = shpb("params", cwd=str(tmp_path))
+    assert r.returncode == 0 and "HIJACKED" not in r.stdout and "v0" in r.stdout, r.stdout + r.stderr

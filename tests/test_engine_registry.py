@@ -143,7 +143,11 @@ def test_command_attribute_is_the_users_command_line(tmp_path, yade_available):
 # ------------------------------------------------------------------------------------------------
 # the engine-neutral package imports no engine
 # ------------------------------------------------------------------------------------------------
-ENGINE_MODULES = ("yade", "yade_scripts", "liggghts_inputs.shpb_liggghts")
+# what only an engine process may import: the engines themselves and the adapters (an engine's
+# folder holds its plugin declaration, engine.py, which imports none of them)
+ENGINE_MODULES = ("yade", "yade_scripts.yade_adapter", "yade_scripts.shpb", "yade_scripts.pack",
+                  "yade_scripts.calibrate", "yade_scripts.calibrate_lattice", "yade_scripts.bench_step",
+                  "liggghts_inputs.shpb_liggghts")
 
 
 def _modules():
@@ -292,16 +296,51 @@ def test_the_engine_process_builds_the_model_once(tmp_path, engine):
     assert out.exists()
 
 
-def test_a_third_engine_is_one_module_and_a_registry_line(tmp_path):
-    """tests/engine_scripts/third_engine: a toy engine (toy_engine.py) and the one line that registers
-    it (sitecustomize.py, run at interpreter start).  Without any other change the command line and
-    the sweep offer it, its capabilities are enforced, and it writes a valid result through the
-    launcher, the job line, Recording and write_run."""
+def res_is_toy_only_there(kit):
+    """The copy differs from the kit by the toy folder and two lines, nothing else."""
+    import difflib
+    a = open(os.path.join(ROOT, "shpbkit", "engines", "__init__.py")).read().splitlines()
+    b = (kit / "shpbkit" / "engines" / "__init__.py").read_text().splitlines()
+    added = [l for l in difflib.ndiff(a, b) if l.startswith(("+ ", "- "))]
+    return len(added) == 2 and all(l.startswith("+ ") for l in added)
+
+
+def _kit_with_a_third_engine(dest):
+    """A copy of the kit with the toy engine added the way docs/engines.md says: its folder
+    (toy_inputs/) and, in shpbkit/engines/__init__.py, its import and its registry line."""
+    import shutil
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for d in ("shpbkit", "postprocess", "yade_scripts", "liggghts_inputs"):
+        shutil.copytree(os.path.join(ROOT, d), dest / d, ignore=skip)
+    shutil.copy2(os.path.join(ROOT, "shpb"), dest / "shpb")
+    shutil.copytree(os.path.join(ROOT, "tests", "engine_scripts", "toy_inputs"), dest / "toy_inputs", ignore=skip)
+    init = dest / "shpbkit" / "engines" / "__init__.py"
+    text = init.read_text()
+    anchor = "register(LiggghtsEngine())\n"
+    assert text.count(anchor) == 1
+    init.write_text(text.replace(anchor, anchor + "from toy_inputs.engine import ToyEngine  # noqa: E402\n"
+                                                  "register(ToyEngine())\n"))
+    return dest
+
+
+def test_a_third_engine_is_one_folder_and_a_registry_line(tmp_path):
+    """A copy of the kit plus tests/engine_scripts/toy_inputs (engine.py + adapter.py) and its
+    registry line: without any other change the command line and the sweep offer it, its
+    capabilities are enforced, and it writes a valid result through the launcher, the job line and
+    Engine.run's template (Recording, simulate, write_run with its own name and version)."""
     from postprocess.schema import read_result, validate
-    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "tests", "engine_scripts", "third_engine"))
+    kit = _kit_with_a_third_engine(tmp_path / "kit")
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+
+    def shpb(*args, env=None):  # noqa: F811  (the copy's command line)
+        return subprocess.run([str(kit / "shpb"), *map(str, args)], capture_output=True, text=True,
+                              env=env if env is not None else dict(os.environ), timeout=300)
     h = shpb("run", "--help", env=env)
     assert h.returncode == 0 and "toy" in h.stdout
-    assert "toy" not in shpb("run", "--help").stdout          # only registered where the line runs
+    assert "toy" not in subprocess.run([os.path.join(ROOT, "shpb"), "run", "--help"], capture_output=True,
+                                       text=True, timeout=120).stdout    # only where the line is
+    assert res_is_toy_only_there(kit)
     bad = shpb("run", "--engine", "toy", "--set", "alpha=1", "--set", "ks_kn=0", "--out", str(tmp_path / "b.h5"),
                env=env)
     assert bad.returncode == 2 and "'alpha'" in bad.stderr and "toy" in bad.stderr
@@ -312,6 +351,7 @@ def test_a_third_engine_is_one_module_and_a_registry_line(tmp_path):
     validate(str(out))
     res = read_result(str(out))
     assert res["attrs"]["engine"] == "toy" and json.loads(res["attrs"]["engine_options"]) == {}
+    assert res["attrs"]["engine_version"] == "toy 0" and res["run"]["integrator"] == "none (nothing moves)"
     e0 = 0.5 * res["geometry"]["striker_mass"] * res["params"]["v0"] ** 2
     assert np.allclose(res["energy/total"], e0, rtol=1e-12)
     table = tmp_path / "t.table"

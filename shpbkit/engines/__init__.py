@@ -2,22 +2,23 @@
 
 ``REGISTRY`` maps each engine's name to its :class:`~shpbkit.engines.base.Engine` (the base
 class's docstring is the contract); ``get_engine(name)`` finds one.  The command line's
-``--engine`` choices, the sweep and the cross-check come from here.  Adding an engine is one
-module in this package and one entry below (docs/engines.md shows a skeleton).
+``--engine`` choices, the sweep and the cross-check come from here.  An engine is one folder
+(its ``engine.py`` declares the Engine class: yade_scripts/engine.py) and one registry line below
+(docs/engines.md shows a skeleton).
 
   base.py      Engine (the contract), EngineOptions (frozen, validated engine knobs), capabilities
   launch.py    run_case: checks, then the engine process with its job as one JSON line, tied to
                the kit's process (no port, no eval, nothing left behind when killed)
   child.py     the engine process's entry (``python3 -m shpbkit.engines.child``)
   messages.py  the job and the lines an engine process answers with (PROGRESS, WARNING, RESULT, DONE)
-  yade.py, liggghts.py   the two engines
+  liggghts.py  LIGGGHTS's Engine class (YADE's: yade_scripts/engine.py)
 """
 from __future__ import annotations
 
 from .base import (DEFAULT_OPTIONS, PYTHON, REGISTRY, ROOT, Engine, EngineOptions, get_engine,  # noqa: F401
                    in_private_netns, kit_version, names, parse_options, private_netns_works, register)
 from .liggghts import LiggghtsEngine
-from .yade import YadeEngine, yade_pythonpath  # noqa: F401
+from yade_scripts.engine import YadeEngine, yade_pythonpath  # noqa: E402,F401
 
 # the registry: one line per engine
 register(YadeEngine())

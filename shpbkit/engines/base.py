@@ -264,6 +264,7 @@ def python_env(extra_paths: Iterable[str] = ()) -> Dict[str, str]:
     paths = list(extra_paths) + [ROOT]
     env["PYTHONPATH"] = os.pathsep.join(paths + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["OMP_NUM_THREADS"] = "1"
+    env["PYTHONSAFEPATH"] = "1"     # the engine process's folder (the result's) is not on its module path
     return env
 
 

@@ -1,12 +1,15 @@
-"""YADE (main engine): the adapter is yade_scripts/yade_adapter.py, run with ``/usr/bin/python3``
-and YADE imported as a library (no network port; the ``yade`` executable opens two)."""
+"""YADE (main engine) as the kit sees it: this folder is the engine's whole plugin (this class, its
+adapter yade_scripts/yade_adapter.py, the scripts YADE users run), registered by one line in
+shpbkit/engines/__init__.py.  The adapter runs with ``/usr/bin/python3`` and YADE imported as a
+library (no network port; the ``yade`` executable opens two).  This module imports nothing of
+YADE: the kit's process reads it, only the engine process imports the adapter."""
 from __future__ import annotations
 
 import glob
 import os
 
-from ..errors import KitError
-from .base import BOND_SHEAR, DAMPING, PERSISTENT, Engine
+from shpbkit.engines.base import BOND_SHEAR, DAMPING, PERSISTENT, Engine
+from shpbkit.errors import KitError
 
 
 def yade_pythonpath() -> str:
