@@ -120,13 +120,7 @@ def build_parser():
                                  "postprocess modified split Hopkinson bar simulations (YADE, LIGGGHTS) and lab records.")
     sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
     for name in MODULES:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name == name:  # a subcommand module not written yet
-                continue
-            raise
-        mod.register(sub)
+        importlib.import_module(name).register(sub)
     return ap, sub
 
 
