@@ -63,6 +63,7 @@ import json
 import math
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import MutableMapping
 from typing import Dict, Iterable, List, Mapping, Optional
@@ -188,11 +189,79 @@ def _ordinary_mode(fd: int) -> None:
     os.fchmod(fd, 0o666 & ~umask)
 
 
+# the longest path and path component the kit writes (Linux PATH_MAX, NAME_MAX)
+PATH_MAX, NAME_MAX = 4095, 255
+
+
+class TargetError(PostprocessError):
+    """A path the kit would write or read is not allowed (a device, a FIFO, a folder, too long)."""
+
+
+def file_kind(mode: int) -> str:
+    """What a stat mode is, in words ("a character device", "a FIFO (named pipe)", ...)."""
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISREG, "a regular file")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _check_length(path: str, field: Optional[str]) -> None:
+    who = f"{field} {path[:60]!r}{'...' if len(path) > 60 else ''}" if field else f"{path[:60]}..."
+    b = os.fsencode(path)
+    if len(b) > PATH_MAX:
+        raise TargetError(f"{who}: a path of {len(b)} bytes is not allowed: expected at most {PATH_MAX} bytes")
+    longest = max(b.split(b"/"), key=len)
+    if len(longest) > NAME_MAX:
+        raise TargetError(f"{who}: a path component of {len(longest)} bytes is not allowed: expected at most "
+                          f"{NAME_MAX} bytes")
+
+
+def check_target(path: str, field: Optional[str] = None) -> str:
+    """Refuse a file the kit would write (replace) that exists and is not a regular file (a device
+    node, a FIFO, a socket, a folder; a link is judged by what it points to): the kit only ever
+    replaces regular files.  ``field`` names the option in the message (e.g. "--out").  Returns
+    the absolute path."""
+    _check_length(path, field)
+    full = os.path.abspath(path)
+    try:
+        st = os.stat(full)
+    except FileNotFoundError:
+        return full
+    except OSError:
+        return full       # the writer itself says why (permission denied ...)
+    if not stat.S_ISREG(st.st_mode):
+        who = f"{field} {path!r}" if field else path
+        raise TargetError(f"{who}: exists and is {file_kind(st.st_mode)}, not allowed: expected a new file name or "
+                          f"a regular file to replace (the kit never writes over anything else)")
+    return full
+
+
+def check_input(path: str, field: Optional[str] = None, error=None) -> str:
+    """Refuse an input that is not a regular file (a FIFO would hang the reader, a device has no
+    end): one line naming ``field``.  ``error``: the exception class (default TargetError)."""
+    error = error or TargetError
+    who = f"{field} {path!r}" if field else str(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{who}: no such file") from None
+    except OSError as e:
+        raise error(f"{who}: cannot be read ({e.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{who}: is a folder, not allowed: expected a regular file") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{who}: is {file_kind(st.st_mode)}, not allowed: expected a regular file")
+    return path
+
+
 def atomic_bytes(path: str, data: bytes) -> str:
     """Write ``path`` atomically: a temporary file in the same folder, fsync, rename; ordinary
     permissions.  On any error (a full disk: OSError ENOSPC) the temporary file is removed and
-    ``path`` is left as it was."""
-    path = os.path.abspath(path)
+    ``path`` is left as it was.  A ``path`` that exists and is not a regular file (a device node,
+    a FIFO, a folder) is refused (:func:`check_target`): renaming over it would replace it."""
+    path = check_target(path)
     folder = os.path.dirname(path)
     os.makedirs(folder, exist_ok=True)
     clean_parts(folder)
@@ -227,6 +296,7 @@ def staging(out: str):
     replaces its namesake in ``out`` (rename: atomic per file), on failure it is removed and ``out``
     is left as it was (and removed again if this call created it and it is empty).  ``out`` must
     not be a file."""
+    _check_length(out, "--out")
     out = os.path.abspath(out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise PostprocessError(f"--out {out}: is a file, not a folder")
@@ -236,6 +306,10 @@ def staging(out: str):
     tmp = tempfile.mkdtemp(prefix=f".out.{os.getpid()}.", suffix=".part", dir=out)
     try:
         yield tmp
+        for root, dirs, files in os.walk(tmp):      # nothing moves if one target may not be replaced
+            rel = os.path.relpath(root, tmp)
+            for f in files:
+                check_target(os.path.join(out if rel == "." else os.path.join(out, rel), f))
         for root, dirs, files in os.walk(tmp):
             rel = os.path.relpath(root, tmp)
             dest = out if rel == "." else os.path.join(out, rel)
@@ -263,19 +337,36 @@ def inside(folder: str, name) -> Optional[str]:
     return full if full.startswith(base + os.sep) else None
 
 
-def data_checksum(f) -> str:
+CHECKSUM_BLOCK = 8 * 2 ** 20      # bytes read at a time by data_checksum
+
+
+def data_checksum(f, bounded: bool = True) -> str:
     """SHA-256 over every dataset of an open h5py file: name, dtype, shape and bytes, in name order.
     Stored at write time as the root attribute ``data_sha256``; a file whose data were edited
-    afterwards no longer matches it."""
+    afterwards no longer matches it.  ``bounded`` (a file read from disk, e.g. by a sweep's resume
+    check): the declared sizes of all its datasets, also those the schema does not name, may sum
+    to at most :func:`max_read_bytes` (SchemaError otherwise), and each is read in blocks of
+    CHECKSUM_BLOCK bytes, so the memory used stays small whatever the file declares."""
     import h5py
     h = hashlib.sha256()
     names = []
     f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+    if bounded:
+        total = sum(float(np.prod(f[n].shape, dtype=np.float64)) * f[n].dtype.itemsize for n in names)
+        if total > max_read_bytes():
+            raise SchemaError(f"{getattr(f, 'filename', '?')}: its datasets declare {total / 2 ** 20:.0f} MiB of "
+                              f"data, more than the {max_read_bytes() / 2 ** 20:.0f} MiB the kit reads from one "
+                              f"file (set SHPB_MAX_READ_BYTES to allow more)")
     for n in sorted(names):
         d = f[n]
-        a = np.ascontiguousarray(d[()])
-        h.update(f"{n}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
+        h.update(f"{n}|{d.dtype.str}|{tuple(d.shape)}|".encode())
+        if d.shape and d.shape[0] > 1 and d.dtype.kind in "biuf":
+            row = max(1, int(np.prod(d.shape[1:], dtype=np.float64)) * d.dtype.itemsize)
+            step = max(1, CHECKSUM_BLOCK // row)
+            for i in range(0, d.shape[0], step):
+                h.update(np.ascontiguousarray(d[i:i + step]).tobytes())
+        else:
+            h.update(np.ascontiguousarray(d[()]).tobytes())
     return h.hexdigest()
 
 
@@ -311,7 +402,7 @@ def write_result(path: str, datasets: Mapping[str, np.ndarray], attrs: Mapping[s
                 grp.attrs[k] = _attr(v)
             if g in ATTR_UNITS:
                 grp.attrs["units"] = _attr({k: ATTR_UNITS[g][k] for k in ga if k in ATTR_UNITS[g]})
-        f.attrs["data_sha256"] = data_checksum(f)
+        f.attrs["data_sha256"] = data_checksum(f, bounded=False)
         f.flush()
         image = f.id.get_file_image()
     return atomic_bytes(path, image)
@@ -498,6 +589,7 @@ def validate(path: str) -> Dict[str, tuple]:
         raise SchemaError(f"{path}: no such file")
     if os.path.isdir(path):
         raise SchemaError(f"{path}: is a folder, not a result file")
+    check_input(path, error=SchemaError)     # a FIFO or a device: refused, never opened
     try:
         with open(path, "rb") as fh:
             head = fh.read(8)
@@ -519,7 +611,52 @@ def validate(path: str) -> Dict[str, tuple]:
             raise SchemaError(f"{path}: HDF5 structure cannot be read ({type(e).__name__}: {e})") from None
 
 
+# the most links the structure check walks in one file (a real result has about 60)
+MAX_LINKS = 100000
+
+
+def check_self_contained(path: str, f) -> None:
+    """Refuse a file whose data are not all inside it: external links, datasets with external
+    storage (raw data in other files) and virtual datasets (mapped from other files or datasets).
+    The kit writes none of them; followed, they would copy any local file into an export, or hang
+    on a FIFO.  Walks every group once (hard links only; soft links point inside the file)."""
+    import h5py
+    seen = set()
+    stack = [("", f)]
+    count = 0
+    while stack:
+        prefix, g = stack.pop()
+        addr = h5py.h5o.get_info(g.id).addr
+        if addr in seen:
+            continue
+        seen.add(addr)
+        for name in g:
+            count += 1
+            if count > MAX_LINKS:
+                raise SchemaError(f"{path}: holds more than {MAX_LINKS} links, not allowed: expected a kit result "
+                                  f"file (about 60 datasets)")
+            full = f"{prefix}/{name}"
+            link = g.get(name, getlink=True)
+            if isinstance(link, h5py.ExternalLink):
+                raise SchemaError(f"{path}: {full} is an external link (to {link.filename}:{link.path}), not "
+                                  f"allowed: expected data stored in the file itself")
+            if not isinstance(link, h5py.HardLink):
+                continue
+            obj = g.get(name)
+            if isinstance(obj, h5py.Group):
+                stack.append((full, obj))
+            elif isinstance(obj, h5py.Dataset):
+                if obj.is_virtual:
+                    raise SchemaError(f"{path}: {full} is a virtual dataset, not allowed: expected data stored "
+                                      f"in the file itself")
+                if obj.external:
+                    raise SchemaError(f"{path}: {full} keeps its data in external file(s) "
+                                      f"({', '.join(str(e[0]) for e in obj.external[:3])}), not allowed: expected "
+                                      f"data stored in the file itself")
+
+
 def _validate_open(path, f) -> Dict[str, tuple]:
+    check_self_contained(path, f)
     missing = [a for a in REQUIRED_ATTRS if a not in f.attrs]
     if missing:
         raise SchemaError(f"{path}: missing root attribute(s) {', '.join(missing)}")
@@ -547,6 +684,9 @@ def _validate_open(path, f) -> Dict[str, tuple]:
         params = json.loads(_str(f.attrs["params"]))
     except ValueError:
         raise SchemaError(f"{path}: root attribute params is not JSON") from None
+    except RecursionError:
+        raise SchemaError(f"{path}: root attribute params is JSON nested too deeply, not allowed: expected an "
+                          f"object of parameter values") from None
     check_params(params, path)
     return present
 

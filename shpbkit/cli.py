@@ -44,9 +44,24 @@ def cmd_run(args) -> int:
     from .engines import changed, parse_options, run_case
     p = P.parse_assignments(args.set or [])
     options = parse_options(args.engine_option or [])
+    from postprocess.schema import check_target
     out = os.path.abspath(args.out)
     if os.path.isdir(out):
         raise KitError(f"--out {args.out!r} is a folder; give a file name such as {args.out}/run.h5")
+    if args.seeds is not None and "seed" in changed(p):
+        raise KitError(f"--set seed={p.seed} with --seeds {args.seeds} is not allowed: --seeds runs seeds 1..N; "
+                       f"expected one of them")
+    # every file the run writes, before it starts: never over a device node, a FIFO or a folder
+    stems = [os.path.splitext(out)[0]] if args.seeds is None else \
+        [f"{os.path.splitext(out)[0]}.seed{k}" for k in range(1, min(args.seeds, 10000) + 1)]
+    check_target(args.out if args.seeds is None else os.path.splitext(out)[0] + ".ensemble.json", "--out")
+    for stem in stems:
+        for f in ((stem + ".h5",) if args.seeds is not None else ()) + (stem + ".log",):
+            check_target(f, "--out")
+    from .model import check_work
+    note = check_work(p)          # a run the postprocessor could not read back is refused here
+    if note:
+        sys.stderr.write(note + "\n")
     t0 = time.time()
     desc = ", ".join(f"{k}={v}" for k, v in changed(p).items()) or "base case"
     if args.seeds is None:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -233,6 +233,9 @@ def build_model(p: Params, calib: Dict | None = None) -> Model:
     packed = p.specimen == "packing"
     lattice = p.specimen == "lattice" or packed   # a specimen between the bars
     face_half_height = 2 * ((n_side - 1) // 2 * s + D)   # twice the lattice's half-height (7: 2 (3 s + D))
+    rule = READINGS[p.reading]["strength_rule"]
+    if calib is None:    # looked up first: a missing calibration is said before a packing is built
+        calib = calibration.lookup(p, strength=(rule == "tension_test"))
     if packed:
         from . import packing
         pk = packing.load(p)
@@ -247,10 +250,7 @@ def build_model(p: Params, calib: Dict | None = None) -> Model:
     elif lattice:
         gpos, corner, ij = lattice_positions(s, D, x0=p.bar_length, n_side=n_side)
         ab, bd = lattice_bonds(ij)
-    rule = READINGS[p.reading]["strength_rule"]
-    if calib is None:
-        calib = calibration.lookup(p, strength=(rule == "tension_test"))
-    elif calib.get("c_S") is None and rule != "section":
+    if calib is not None and calib.get("c_S") is None and rule != "section":
         raise ValueError("calib: c_S is needed for the 'tension_test' strength rule")
     if rule == "section" and calib.get("c_S") is None:   # the paper's section argument (docs/model.md)
         if packed:
@@ -366,3 +366,61 @@ def time_step(m: Model) -> float:
             raise ParameterError("dt", p.dt, f"at most the critical time step {crit:.4g} s")
         return p.dt
     return p.dt_safety * crit
+
+
+# a run is "large" (its cost is stated before it starts) above this many times the base case's work
+LARGE_WORK = 10.0
+
+
+def work(p: Params, m: "Model" = None) -> Dict:
+    """What a run of ``p`` costs and makes, from the model alone (nothing runs): steps, time step,
+    bar elements, grains, bonds, snapshots and the bytes of the result's datasets."""
+    import math as _m
+    m = build_model(p) if m is None else m
+    dt = time_step(m)
+    steps = int(_m.ceil(p.duration / dt))
+    every = max(1, int(round(p.output_interval / dt)))
+    snaps = (steps - 1) // every + 1
+    G, B = int(len(m.ids_grains)), int(len(m.bond_index))
+    elements = int(p.bar_elements)
+    nbytes = 8.0 * (7 * steps + 14 * snaps) + snaps * (G * (2 * 8 * 2 + 8) + B)
+    return {"steps": steps, "dt": dt, "elements": elements, "grains": G, "bonds": B, "snapshots": snaps,
+            "bytes": nbytes, "work": float(steps) * (elements + G + B)}
+
+
+def check_work(p: Params, m: "Model" = None) -> Optional[str]:
+    """Refuse, before it runs, a run whose result the postprocessor could not read back (more
+    samples than postprocess.schema.max_samples, more data than max_read_bytes); return a note
+    stating the cost of a large run (more than LARGE_WORK times the base case's work), else None."""
+    from postprocess.schema import max_read_bytes, max_samples
+    from .errors import ParameterError
+    w = work(p, m)
+    if w["steps"] > max_samples():
+        raise ParameterError("duration", p.duration,
+                             f"at most {max_samples() * w['dt']:.4g} s at this run's time step {w['dt']:.4g} s: "
+                             f"{w['steps']} steps would record more samples than the {max_samples()} the "
+                             f"postprocessor reads (fewer bar_elements or a larger dt_safety give fewer steps; "
+                             f"SHPB_MAX_SAMPLES)")
+    if w["bytes"] > max_read_bytes():
+        raise ParameterError("output_interval", p.output_interval,
+                             f"a larger interval: the result would hold {w['bytes'] / 2 ** 20:.0f} MiB of data, more "
+                             f"than the {max_read_bytes() / 2 ** 20:.0f} MiB the postprocessor reads "
+                             f"(SHPB_MAX_READ_BYTES)")
+    base = _base_work()
+    if base and w["work"] > LARGE_WORK * base:
+        return (f"NOTE: a large run: {w['steps']} steps of {w['elements']} bar elements, {w['grains']} grains and "
+                f"{w['bonds']} bonds, about {w['work'] / base:.0f} times the base case's work")
+    return None
+
+
+_BASE_WORK: list = []
+
+
+def _base_work() -> float:
+    if not _BASE_WORK:
+        try:
+            from .params import DEFAULTS
+            _BASE_WORK.append(work(DEFAULTS)["work"])
+        except Exception:  # noqa: BLE001 - only for the note
+            _BASE_WORK.append(0.0)
+    return _BASE_WORK[0]

@@ -89,6 +89,7 @@ class Run:
     started: float = 0.0
     rows: List = field(default_factory=list)   # (line, description) of duplicate rows sharing this run
     calibration: Dict = field(default_factory=dict)   # c_K, c_S of the current calibration table
+    note: str = ""                   # the cost of a large run (shpbkit.model.check_work), said before it runs
 
 
 def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, options=None) -> Optional[str]:
@@ -224,9 +225,9 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
                 # what the engine cannot do is refused before anything runs
                 get_engine(engine).check(p, DEFAULT_OPTIONS if options is None else options)
                 m = build_model(p)
-                if p.dt > 0:               # a fixed step is checked against the critical one (0.2 s: only then)
-                    from .model import time_step
-                    time_step(m)
+                from .model import check_work
+                # dt against the critical step; a run whose result could not be read back is refused
+                note = check_work(p, m)
             except KitError as e:
                 raise SweepError(f"{table}:{j.line} ({j.description}): {e}") from None
             k = run_key(p, engine, options)
@@ -234,7 +235,7 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
                 runs[k].rows.append((j.line, j.description))
                 continue
             r = Run(j.line, j.description, dict(j.values), p, k, os.path.join(out, RUNS, k + ".h5"),
-                    calibration=dict(m.calibration))
+                    calibration=dict(m.calibration), note=note or "")
             r.rows.append((j.line, j.description))
             runs[k] = r
             order.append(r)
@@ -356,6 +357,41 @@ def clean_stale(out: str) -> List[str]:
     return gone
 
 
+def check_targets(out: str, runs: Sequence[Run]) -> None:
+    """Every file a sweep may write (or rename onto) that exists must be a regular file: one line
+    (SweepError) naming it otherwise, before anything runs."""
+    from postprocess.schema import PostprocessError, check_target
+    names = [os.path.join(out, n) for n in ("sweep.csv", "sweep.json")]
+    for r in runs:
+        stem = os.path.join(out, RUNS, r.key)
+        names += [r.result, stem + ".log", stem + ".failed.log", stem + ".rejected.h5"]
+    try:
+        for n in names:
+            check_target(n)
+    except PostprocessError as e:
+        raise SweepError(f"--out {out}: {e}") from None
+
+
+def open_lock(path: str):
+    """The sweep folder's lock file, opened without following a link and without blocking (a FIFO
+    there would hang an ordinary open); anything but a regular file is refused."""
+    import stat as _stat
+    from postprocess.schema import file_kind
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o666)
+    except OSError as e:
+        if e.errno in (40, 6):          # ELOOP (a link), ENXIO (a FIFO nobody reads)
+            raise SweepError(f"{path}: is a link or a FIFO, not allowed: expected the sweep's own lock file "
+                             f"(remove it)") from None
+        raise
+    st = os.fstat(fd)
+    if not _stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise SweepError(f"{path}: is {file_kind(st.st_mode)}, not allowed: expected the sweep's own lock file "
+                         f"(remove it)")
+    return os.fdopen(fd, "w")
+
+
 def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade", base: Optional[Params] = None,
           quiet: bool = False, figures: bool = True, stream=None, force: bool = False,
           seeds: Optional[int] = None, options=None, scheduler: Optional[str] = None) -> Dict:
@@ -375,11 +411,12 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
     out = os.path.abspath(out)
     runs = plan(table, out, engine, base, seeds, options)   # everything validated before anything is written
     stream = stream or sys.stderr
+    check_targets(out, runs)     # nothing of the sweep's may replace a device node, a FIFO or a folder
     executor = make_executor(scheduler, jobs)   # a Dask cluster is connected to (and checked) before writing
     jobs = executor.lanes
     try:
         os.makedirs(os.path.join(out, RUNS), exist_ok=True)
-        lockf = open(os.path.join(out, ".sweep.lock"), "w")
+        lockf = open_lock(os.path.join(out, ".sweep.lock"))
     except BaseException:
         executor.close()
         raise
@@ -411,6 +448,9 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                              f"{why}\n")
         prog = Progress(runs, jobs, stream, quiet)
         todo = [r for r in runs if r.status == "pending"]
+        for r in todo:
+            if r.note:
+                stream.write(f"[sweep] line {r.line} ({r.description}): {r.note}\n")
         nskip = len(runs) - len(todo)
         stream.write(f"[sweep] {os.path.basename(table)}: {len(runs)} runs on {engine}, {nskip} finished before "
                      f"(skipped), {len(todo)} to run, {executor.describe()} -> {out}\n")
