@@ -256,6 +256,23 @@ def check_input(path: str, field: Optional[str] = None, error=None) -> str:
     return path
 
 
+def check_distinct(named, error=None) -> None:
+    """Refuse one file given for two roles: ``named`` is (option, path) pairs, e.g. the incident and
+    the transmitted bar's records, or an input and --out (which would replace it)."""
+    error = error or TargetError
+    seen = {}
+    for field, path in named:
+        try:
+            st = os.stat(path)
+        except (OSError, TypeError, ValueError):
+            continue
+        k = (st.st_dev, st.st_ino)
+        if k in seen and seen[k][0] != field:
+            raise error(f"{field} {path!r}: is the same file as {seen[k][0]} {seen[k][1]!r}, not allowed: expected "
+                        f"a file of its own for each")
+        seen.setdefault(k, (field, path))
+
+
 def atomic_bytes(path: str, data: bytes) -> str:
     """Write ``path`` atomically: a temporary file in the same folder, fsync, rename; ordinary
     permissions.  On any error (a full disk: OSError ENOSPC) the temporary file is removed and

@@ -197,6 +197,8 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
     from .table import read_table
     from .errors import ParameterError
     if not os.path.isfile(table):
+        from postprocess.schema import check_input
+        check_input(table, "table", error=SweepError)    # a FIFO or a device: one line, never opened
         raise SweepError(f"table {table!r}: no such file")
     try:
         jobs = read_table(table)

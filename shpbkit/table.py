@@ -49,6 +49,11 @@ def read_table(path: str) -> List[Job]:
     if len(data) > MAX_TABLE_BYTES:
         raise ParameterError(path, f"(more than {MAX_TABLE_BYTES} bytes)", "a parameter table of at most "
                              f"{MAX_TABLE_BYTES} bytes")
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise ParameterError(path, "(UTF-16 text)", "a UTF-8 text file (save the table as UTF-8): a header line of "
+                             "column names, then one row per run")
+    if data.startswith(b"\xef\xbb\xbf"):      # a UTF-8 byte-order mark (Windows editors): not part of the header
+        data = data[3:]
     if b"\0" in data:
         raise ParameterError(path, "(binary data)", "a text file: a header line of column names, then one row "
                              "per run")

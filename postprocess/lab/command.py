@@ -130,6 +130,11 @@ def register(sub) -> None:
 
 
 def cmd_import_lab(args) -> int:
+    from ..schema import check_distinct, check_target     # issue 20: one file for two roles, special files
+    check_distinct([("--incident-file", f) for f in args.incident_file or ()] + [("--transmitted-file", f) for f in
+                   args.transmitted_file or ()] + [("TABLE", args.table), ("--meta", args.meta), ("--out", args.out)],
+                   error=LabRecordError)
+    check_target(args.out, "--out")
     src = Source(table=args.table, incident_files=tuple(args.incident_file or ()),
                  transmitted_files=tuple(args.transmitted_file or ()), time_col=args.time_col,
                  incident_cols=_cols(args.incident_col), transmitted_cols=_cols(args.transmitted_col),

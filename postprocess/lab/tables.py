@@ -3,6 +3,7 @@ encodings such as GBK) and Excel workbooks (openpyxl).  See docs/lab-format.md Â
 from __future__ import annotations
 
 import csv
+import os
 import re
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
@@ -137,10 +138,22 @@ def _is_number(s: str, decimal_comma: bool = False) -> bool:
 ENCODINGS = ("utf-8", "gbk", "gb18030", "cp1252", "latin-1")   # --encoding: any Python codec name works
 
 
+# the largest text table and the most rows read (a record of MAX_SAMPLES samples with its preamble)
+MAX_TABLE_BYTES = 512 * 2 ** 20
+MAX_ROWS = 2 ** 22 + 10000
+
+
 def _read_bytes(path: str) -> bytes:
+    from ..schema import check_input
+    if os.path.exists(path) and not os.path.isdir(path):
+        check_input(path, error=LabRecordError)    # a FIFO or a device: refused, never opened
     try:
         with open(path, "rb") as fh:
-            return fh.read()
+            data = fh.read(MAX_TABLE_BYTES + 1)
+        if len(data) > MAX_TABLE_BYTES:
+            raise LabRecordError(f"{path}: a file of more than {MAX_TABLE_BYTES} bytes is not allowed: expected at "
+                                 f"most {MAX_TABLE_BYTES} bytes (limit 'table size')")
+        return data
     except FileNotFoundError:
         raise LabRecordError(f"{path}: no such file") from None
     except IsADirectoryError:
@@ -181,8 +194,21 @@ def _decode(path: str, encoding: Optional[str] = None) -> Tuple[str, str]:
         except UnicodeDecodeError as e:
             raise LabRecordError(f"{path}: byte {e.start} cannot be read as {encoding!r}; give another "
                                  f"--encoding (e.g. {', '.join(ENCODINGS)})") from None
+    nlines = raw.count(b"\n")
+    if nlines > MAX_ROWS:
+        raise LabRecordError(f"{path}: {nlines} lines are not allowed: expected at most {MAX_ROWS} "
+                             f"(limit 'rows': the postprocessor reads at most 2^22 samples, SHPB_MAX_SAMPLES)")
+    if raw[:2] not in (b"\xff\xfe", b"\xfe\xff") and raw[:3] != b"\xef\xbb\xbf" and b"\x00" in raw[:4096]:
+        raise LabRecordError(f"{path}: holds NUL bytes (UTF-16 text without a byte-order mark, or binary data), "
+                             f"not allowed: expected text; give --encoding utf-16-le (or utf-16-be)")
     if raw.isascii():
         return raw.decode("ascii"), "ascii"
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):      # UTF-16 with its byte-order mark (Windows "Unicode" text)
+        try:
+            return raw.decode("utf-16"), "utf-16"
+        except UnicodeDecodeError as e:
+            raise LabRecordError(f"{path}: starts as UTF-16 text, but byte {e.start} is not UTF-16; give "
+                                 f"--encoding") from None
     try:
         return raw.decode("utf-8-sig"), "utf-8"
     except UnicodeDecodeError:
@@ -331,19 +357,162 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
                  encoding=enc)
 
 
+# Bounds of an .xlsx workbook, checked before and while it is read (the memory a workbook takes is
+# that of its cells: the same bound as a text table's rows, MAX_ROWS, with a few columns each)
+XLSX_MAX_MEMBERS = 10000                 # parts in the zip archive
+XLSX_MAX_PART_BYTES = 1024 * 2 ** 20     # uncompressed size of one part (the sheet's XML)
+XLSX_MAX_SHARED_BYTES = 64 * 2 ** 20     # uncompressed size of xl/sharedStrings.xml (read whole by openpyxl)
+XLSX_MAX_TOTAL_BYTES = 2048 * 2 ** 20    # uncompressed size of all parts
+XLSX_MAX_COLUMNS = 256                   # a cell beyond column IV is refused
+XLSX_MAX_CELLS = 2 ** 25                 # non-empty cells of the sheet
+XLSX_PROLOG = 65536                      # a part's root element must start within its first 64 KiB
+
+
+def _xlsx_limit(path: str, what: str, value, limit, unit: str = "") -> LabRecordError:
+    return LabRecordError(f"{path}: {what} {value}{unit} is not allowed: expected at most {limit}{unit} "
+                          f"(limit {what!r} of an .xlsx workbook)")
+
+
+def _xlsx_archive(path: str):
+    """The workbook's zip archive, its parts checked against the bounds above and for DTDs (an
+    .xlsx has none: a <!DOCTYPE> or <!ENTITY> is an XML entity attack, refused before any parser
+    sees it)."""
+    import zipfile
+    try:
+        z = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError) as e:
+        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+    try:
+        infos = z.infolist()
+        if len(infos) > XLSX_MAX_MEMBERS:
+            raise _xlsx_limit(path, "parts in the archive", len(infos), XLSX_MAX_MEMBERS)
+        total = 0
+        for i in infos:
+            shared = i.filename.lower().endswith("sharedstrings.xml")
+            lim, what = (XLSX_MAX_SHARED_BYTES, "shared strings size") if shared else \
+                (XLSX_MAX_PART_BYTES, "part size")
+            if i.file_size > lim:
+                raise LabRecordError(f"{path}: part {i.filename} unpacks to {i.file_size} bytes, not allowed: expected "
+                                     f"at most {lim} bytes (limit {what!r} of an .xlsx workbook)")
+            total += i.file_size
+        if total > XLSX_MAX_TOTAL_BYTES:
+            raise _xlsx_limit(path, "unpacked size", total, XLSX_MAX_TOTAL_BYTES, " bytes")
+        for i in infos:
+            if not i.filename.lower().endswith((".xml", ".rels", ".vml")) or i.file_size == 0:
+                continue
+            try:
+                with z.open(i) as fh:
+                    head = fh.read(XLSX_PROLOG)
+            except Exception as e:  # noqa: BLE001 - a damaged part: zlib.error, BadZipFile, CRC ...
+                raise LabRecordError(f"{path}: part {i.filename} cannot be read ({type(e).__name__}: {e})") from None
+            if head[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in head[:4]:
+                text = head.decode("utf-16", errors="ignore")
+            else:
+                text = head.decode("latin-1")
+            if re.search(r"<!\s*(DOCTYPE|ENTITY)", text, re.I):
+                raise LabRecordError(f"{path}: part {i.filename} declares a DTD (<!DOCTYPE> or <!ENTITY>), not allowed: "
+                                     f"expected plain .xlsx XML (entity declarations are refused, never expanded)")
+            if not re.search(r"<(?![?!])", text) and len(head) == XLSX_PROLOG:
+                raise LabRecordError(f"{path}: part {i.filename} has no XML element in its first {XLSX_PROLOG} bytes, "
+                                     f"not allowed: expected plain .xlsx XML")
+    except BaseException:
+        z.close()
+        raise
+    return z
+
+
+_COL = re.compile(r"([A-Za-z]{1,3})")
+
+
+def _sheet_cells(path: str, src, shared: List[str]):
+    """(row number, cells as strings) of every row of a sheet's XML, streamed: each cell is dropped
+    from the tree as soon as it is read, so the memory is that of the cells kept (bounded by
+    XLSX_MAX_CELLS) whatever the sheet's claimed dimension, empty rows or row attributes."""
+    import xml.etree.ElementTree as ET
+    row_el, row_no, cells, ncells, col = None, 0, {}, 0, 0
+    for ev, el in ET.iterparse(src, events=("start", "end")):
+        tag = el.tag.rsplit("}", 1)[-1]
+        if ev == "start":
+            if tag == "row":
+                row_el, cells, col = el, {}, 0
+                r = el.get("r")
+                try:
+                    row_no = int(r) if r is not None else row_no + 1
+                except ValueError:
+                    raise LabRecordError(f"{path}: a row number {r[:20]!r} is not allowed: expected a whole "
+                                         f"number") from None
+                if not 1 <= row_no <= MAX_ROWS:
+                    raise _xlsx_limit(path, "row number", row_no, MAX_ROWS)
+            continue
+        if tag == "c" and row_el is not None:
+            ref = el.get("r")
+            m = _COL.match(ref) if ref else None
+            if m:
+                col = 0
+                for ch in m.group(1).upper():
+                    col = col * 26 + ord(ch) - 64
+            else:
+                col += 1
+            if col > XLSX_MAX_COLUMNS:
+                raise _xlsx_limit(path, "column", col, XLSX_MAX_COLUMNS)
+            t = el.get("t", "n")
+            v = None
+            for ch in el:
+                name = ch.tag.rsplit("}", 1)[-1]
+                if name == "v":
+                    v = ch.text
+                elif name == "is":
+                    v = "".join(x.text or "" for x in ch.iter() if x.tag.rsplit("}", 1)[-1] == "t")
+            if v is None or v == "":
+                text = ""
+            elif t == "s":
+                try:
+                    text = str(shared[int(v)])
+                except (ValueError, IndexError):
+                    raise LabRecordError(f"{path}: row {row_no}: shared string {v[:20]!r} does not exist") from None
+            elif t in ("n", ""):
+                try:     # as openpyxl reads a number: an int unless it has a '.' or an exponent
+                    text = repr(float(v if any(c in v for c in ".eE") else int(v)))
+                except ValueError:
+                    text = v
+            elif t == "b":
+                text = "True" if v.strip() in ("1", "true") else "False"
+            else:
+                text = v
+            if text != "":
+                cells[col] = text
+                ncells += 1
+                if ncells > XLSX_MAX_CELLS:
+                    raise _xlsx_limit(path, "cells", ncells, XLSX_MAX_CELLS)
+            row_el.remove(el)
+        elif tag == "row":
+            if cells:
+                width = max(cells)
+                yield row_no, [cells.get(j, "") for j in range(1, width + 1)]
+            el.clear()
+            row_el = None
+        elif tag == "sheetData":
+            el.clear()
+
+
 def _xlsx_rows(path: str, sheet: Optional[str]):
-    """(row numbers, rows of cell strings, sheet name, all sheet names) of one worksheet."""
+    """(row numbers, rows of cell strings, sheet name, all sheet names) of one worksheet.  The
+    workbook is checked first (:func:`_xlsx_archive`: part sizes, DTDs) and its sheet read as a
+    stream (:func:`_sheet_cells`: rows, columns and cells bounded, the limit hit named)."""
     try:
         import openpyxl
     except ImportError:
         raise LabRecordError(f"{path}: reading Excel workbooks needs openpyxl (Debian: python3-openpyxl; "
                              "tools/install-deps.sh installs it), or save the sheet as CSV") from None
+    _xlsx_archive(path).close()
     try:
         wb = openpyxl.load_workbook(path, read_only=True, data_only=True)
     except Exception as e:    # zipfile.BadZipFile, KeyError, InvalidFileException ...
         raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
     try:
         names = list(wb.sheetnames)
+        if not names:
+            raise LabRecordError(f"{path}: the workbook has no sheets")
         if sheet is None:
             name = names[0]
         elif re.fullmatch(r"\d+", str(sheet).strip()):
@@ -358,14 +527,18 @@ def _xlsx_rows(path: str, sheet: Optional[str]):
             raise LabRecordError(f"{path}: no sheet named {sheet!r}; the sheets are "
                                  f"{', '.join(repr(n) for n in names)}")
         lines, rows = [], []
-        for i, r in enumerate(wb[name].iter_rows(values_only=True)):
-            cells = ["" if c is None else (repr(float(c)) if isinstance(c, (int, float)) and not isinstance(c, bool)
-                                          else str(c)) for c in r]
-            while cells and cells[-1] == "":
-                cells.pop()
-            if cells and not cells[0].lstrip().startswith("#"):
-                lines.append(i + 1)
-                rows.append(cells)
+        ws = wb[name]
+        try:
+            with ws._get_source() as src:
+                for i, cells in _sheet_cells(path, src, list(getattr(ws, "_shared_strings", None) or [])):
+                    if cells and not cells[0].lstrip().startswith("#"):
+                        lines.append(i)
+                        rows.append(cells)
+        except LabRecordError:
+            raise
+        except Exception as e:  # noqa: BLE001 - ParseError, zlib.error, BadZipFile, KeyError ...
+            raise LabRecordError(f"{path}: sheet {name!r} cannot be read ({type(e).__name__}: "
+                                 f"{' '.join(str(e).split())[:200]})") from None
     finally:
         wb.close()
     if not rows:

@@ -1,0 +1,329 @@
+"""Hostile input, round two (issue 20): device nodes and FIFOs as outputs and inputs, unbounded reads
+(resume included), HDF5 files whose data live elsewhere, xlsx bombs, unbounded work, duplicate
+options, odd encodings.  Every refusal: one line, exit status 2, nothing replaced or left behind.
+
+No test touches a real system device: every node and FIFO is made inside tmp_path (a character
+node is ``makedev(1, 3)``, the null device's numbers, but a node of our own)."""
+import io
+import json
+import os
+import stat
+import subprocess
+import sys
+import time
+import zipfile
+
+import h5py
+import numpy as np
+import pytest
+
+import synthetic as syn
+from postprocess import schema
+from postprocess.schema import SchemaError
+from test_hostile import SHPB, copy_of, one_line, shpb
+
+LAB_ARGS = ["--bar-E", "200e9", "--bar-diameter", "0.02", "--bar-density", "7800", "--incident-gauge-to-face",
+            "0.5", "--transmitted-gauge-to-face", "0.5", "--specimen-length", "0.02", "--specimen-diameter",
+            "0.02", "--no-baseline"]
+
+
+@pytest.fixture(scope="module")
+def chain(tmp_path_factory):
+    p = str(tmp_path_factory.mktemp("chain2") / "chain.h5")
+    syn.chain_file(p)
+    return p
+
+
+def node(path):
+    """A character device node of our own (never a system one), inside the test's folder."""
+    os.mknod(str(path), 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    return str(path)
+
+
+def fifo(path):
+    os.mkfifo(str(path))
+    return str(path)
+
+
+def is_char(path):
+    return stat.S_ISCHR(os.lstat(str(path)).st_mode)
+
+
+def lab_csv(path, n=10000):
+    t = np.arange(n) * 1e-7
+    eps = np.where((t > 2e-5) & (t < 1e-4), -5e-4, 0.0)
+    np.savetxt(str(path), np.c_[t, eps, 0.5 * eps], delimiter=",", header="time,incident,transmitted", comments="")
+    return str(path)
+
+
+# ------------------------------------------------------------------------------------------------
+# item 1: an output target that exists and is not a regular file
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("make", [node, fifo, os.mkdir])
+def test_atomic_writer_never_replaces_a_special_file(tmp_path, make):
+    t = tmp_path / "target"
+    make(str(t))
+    kind = stat.S_IFMT(os.lstat(t).st_mode)
+    with pytest.raises(schema.PostprocessError) as e:
+        schema.atomic_bytes(str(t), b"data")
+    assert "not allowed" in str(e.value) and "\n" not in str(e.value)
+    assert stat.S_IFMT(os.lstat(t).st_mode) == kind
+    assert os.listdir(tmp_path) == ["target"]          # no temporary file left
+
+
+def test_run_and_import_lab_out_onto_a_device_node(tmp_path):
+    n = node(tmp_path / "n")
+    r = shpb("run", "--out", n)
+    one_line(r, "--out", "character device", "not allowed")
+    assert is_char(n)
+    f = fifo(tmp_path / "f.h5")
+    one_line(shpb("run", "--out", f), "--out", "FIFO", "not allowed")
+    csvf = lab_csv(tmp_path / "lab.csv")
+    one_line(shpb("import-lab", csvf, "--out", n, *LAB_ARGS), "character device", "not allowed")
+    assert is_char(n)
+    assert sorted(os.listdir(tmp_path)) == ["f.h5", "lab.csv", "n"]
+
+
+def test_export_into_a_folder_with_a_device_node_moves_nothing(tmp_path, chain):
+    out = tmp_path / "x"
+    out.mkdir()
+    n = node(out / "timeseries.csv")
+    one_line(shpb("export", chain, "--out", out, "--csv"), "timeseries.csv", "character device")
+    assert is_char(n) and os.listdir(out) == ["timeseries.csv"]
+
+
+def test_sweep_refuses_special_files_in_its_folder(tmp_path):
+    from shpbkit.sweep import plan
+    table = tmp_path / "t.table"
+    table.write_text("description v0\na 5\n")
+    out = tmp_path / "out"
+    (out / "runs").mkdir(parents=True)
+    key = plan(str(table), str(out))[0].key
+    n = node(out / "runs" / f"{key}.log")
+    one_line(shpb("sweep", table, "--out", out), f"{key}.log", "character device", "not allowed")
+    assert is_char(n)
+    os.unlink(n)
+    fifo(out / ".sweep.lock")
+    one_line(shpb("sweep", table, "--out", out), ".sweep.lock", "not allowed")
+
+
+def test_a_path_too_long_is_one_line(tmp_path):
+    deep = str(tmp_path) + "/d" * 2100 + "/r.h5"
+    one_line(shpb("run", "--out", deep), "not allowed", "at most 4095 bytes")
+    one_line(shpb("export", "x.h5", "--out", deep))
+
+
+# ------------------------------------------------------------------------------------------------
+# item 16: non-regular input files
+# ------------------------------------------------------------------------------------------------
+def test_a_fifo_as_any_input_is_refused_without_hanging(tmp_path):
+    f = fifo(tmp_path / "in.h5")
+    csvf = lab_csv(tmp_path / "lab.csv")
+    cases = [["summary", f], ["report", f, "--out", tmp_path / "rep"], ["export", f, "--out", tmp_path / "x"],
+             ["import-lab", f, "--out", tmp_path / "l.h5", *LAB_ARGS],
+             ["import-lab", csvf, "--meta", f, "--out", tmp_path / "l.h5", *LAB_ARGS],
+             ["import-lab", "--incident-file", f, "--transmitted-file", csvf, "--out", tmp_path / "l.h5", *LAB_ARGS],
+             ["sweep", f, "--out", tmp_path / "sw"]]
+    for argv in cases:
+        one_line(shpb(*argv), "FIFO", "not allowed")
+    n = node(tmp_path / "zero")
+    one_line(shpb("import-lab", n, "--out", tmp_path / "l.h5", *LAB_ARGS), "character device")
+    assert not (tmp_path / "l.h5").exists() and not (tmp_path / "sw").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# item 2: the resume check reads bounded data
+# ------------------------------------------------------------------------------------------------
+CHECK = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (1024 * 2 ** 20, 1024 * 2 ** 20))
+from shpbkit.sweep import finished
+from shpbkit.params import DEFAULTS
+print(finished(sys.argv[1], DEFAULTS, "yade"))
+"""
+
+
+def test_resume_check_of_a_file_declaring_1_gib_is_bounded(tmp_path, chain):
+    p = copy_of(chain, tmp_path / "KEY.h5")
+    with h5py.File(p, "a") as f:
+        f.create_dataset("junk/huge", shape=(2 ** 27,), dtype="f8", chunks=(2 ** 16,), compression="gzip")
+    assert os.path.getsize(p) < 4 * 2 ** 20
+    t = time.time()
+    r = subprocess.run([sys.executable, "-c", CHECK, p], capture_output=True, text=True, timeout=120,
+                       cwd=os.path.dirname(SHPB), env=dict(os.environ, PYTHONPATH=os.path.dirname(SHPB)))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "MiB of data" in r.stdout and "SHPB_MAX_READ_BYTES" in r.stdout, r.stdout
+    assert time.time() - t < 60
+
+
+def test_blockwise_checksum_is_the_stored_one(tmp_path, chain, monkeypatch):
+    monkeypatch.setattr(schema, "CHECKSUM_BLOCK", 1000)       # many blocks per dataset
+    with h5py.File(chain, "r") as f:
+        assert schema.data_checksum(f) == f.attrs["data_sha256"]
+
+
+# ------------------------------------------------------------------------------------------------
+# item 3: HDF5 data stored outside the file
+# ------------------------------------------------------------------------------------------------
+def _secret(tmp_path):
+    s = tmp_path / "secret.txt"
+    s.write_bytes(b"top secret " * 2000)
+    return str(s)
+
+
+def test_external_links_external_storage_and_virtual_datasets_are_refused(tmp_path, chain):
+    secret = _secret(tmp_path)
+    other = str(tmp_path / "other.h5")
+    with h5py.File(chain, "r") as src, h5py.File(other, "w") as f:
+        f["x"] = src["bars/incident_gauge_strain"][()]
+    n = h5py.File(chain, "r")["time"].shape[0]
+    n.__class__  # noqa: B018
+    files = {}
+    p = files["link"] = copy_of(chain, tmp_path / "link.h5")
+    with h5py.File(p, "a") as f:
+        f["junk"] = h5py.ExternalLink(other, "/x")
+    p = files["external"] = copy_of(chain, tmp_path / "ext.h5")
+    with h5py.File(p, "a") as f:
+        del f["bars/incident_gauge_strain"]
+        f.create_dataset("bars/incident_gauge_strain", shape=(n,), dtype="u1", external=[(secret, 0, n)])
+    p = files["fifo"] = copy_of(chain, tmp_path / "fifo.h5")
+    fifo(tmp_path / "pipe")
+    with h5py.File(p, "a") as f:
+        f.create_dataset("junk/pipe", shape=(10,), dtype="u1", external=[(str(tmp_path / "pipe"), 0, 10)])
+    p = files["virtual"] = copy_of(chain, tmp_path / "vds.h5")
+    with h5py.File(p, "a") as f:
+        del f["bars/incident_gauge_strain"]
+        lay = h5py.VirtualLayout(shape=(n,), dtype="f8")
+        lay[:] = h5py.VirtualSource(other, "x", shape=(n,))
+        f["bars"].create_virtual_dataset("incident_gauge_strain", lay)
+    for what, p in files.items():
+        for cmd in (["summary", p], ["export", p, "--out", tmp_path / f"x-{what}", "--csv"]):
+            line = one_line(shpb(*cmd), "not allowed", "stored in the file itself")
+            assert {"link": "external link", "external": "external file", "fifo": "external file",
+                    "virtual": "virtual dataset"}[what] in line
+        assert not (tmp_path / f"x-{what}").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# item 4 (and 15): xlsx bounds, DTDs
+# ------------------------------------------------------------------------------------------------
+def workbook(path, rows=100):
+    import openpyxl
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    ws.append(["time", "incident", "transmitted"])
+    for i in range(rows):
+        ws.append([i * 1e-7, -5e-4 if 20 < i < 60 else 0.0, -2e-4 if 30 < i < 70 else 0.0])
+    wb.save(str(path))
+    return str(path)
+
+
+def rewrite(src, dst, part, edit, compress=zipfile.ZIP_DEFLATED):
+    with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst, "w", compress) as b:
+        for i in a.infolist():
+            data = a.read(i)
+            if i.filename == part:
+                data = edit(data)
+            b.writestr(i.filename, data)
+    return str(dst)
+
+
+SHEET = "xl/worksheets/sheet1.xml"
+
+
+def _read(path):
+    from postprocess.lab.tables import read_table
+    return read_table(path)
+
+
+def test_xlsx_claiming_the_whole_sheet_with_empty_rows_is_read_quickly(tmp_path):
+    base = workbook(tmp_path / "a.xlsx")
+    empty = b"".join(b'<row r="%d" ht="15" customHeight="1"/>' % r for r in range(200, 1048577, 1))
+
+    def edit(x):
+        x = x.replace(b'<dimension ref="A1:C101"/>', b'<dimension ref="A1:XFD1048576"/>')
+        return x.replace(b"</sheetData>", empty + b"</sheetData>")
+    p = rewrite(base, tmp_path / "claim.xlsx", SHEET, edit)
+    t = time.time()
+    tab = _read(p)
+    assert time.time() - t < 15
+    assert tab.ncols == 3 and len(tab.lines) == 100
+
+
+def test_xlsx_shared_strings_bomb_is_refused_by_its_size(tmp_path):
+    base = workbook(tmp_path / "a.xlsx")
+    with zipfile.ZipFile(base) as z:
+        names = z.namelist()
+    bomb = b'<?xml version="1.0"?><sst xmlns="http://schemas.openxmlformats.org/spreadsheetml/2006/main">' \
+        + b"<si><t>x</t></si>" * (80 * 2 ** 20 // 17) + b"</sst>"
+    p = str(tmp_path / "bomb.xlsx")
+    with zipfile.ZipFile(base) as a, zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as b:
+        for i in a.infolist():
+            b.writestr(i.filename, a.read(i))
+        if "xl/sharedStrings.xml" not in names:
+            b.writestr("xl/sharedStrings.xml", bomb)
+    assert os.path.getsize(p) < 2 * 2 ** 20
+    from postprocess.lab.common import LabRecordError
+    with pytest.raises(LabRecordError, match="shared strings size"):
+        _read(p)
+
+
+def test_xlsx_cells_and_columns_are_bounded(tmp_path, monkeypatch):
+    from postprocess.lab import tables
+    from postprocess.lab.common import LabRecordError
+    base = workbook(tmp_path / "a.xlsx", rows=300)
+    monkeypatch.setattr(tables, "XLSX_MAX_CELLS", 500)
+    with pytest.raises(LabRecordError, match="limit 'cells'"):
+        _read(base)
+    monkeypatch.undo()
+    p = rewrite(base, tmp_path / "wide.xlsx", SHEET,
+                lambda x: x.replace(b"</row>", b'<c r="XFD1"><v>1</v></c></row>', 1))
+    with pytest.raises(LabRecordError, match="limit 'column'"):
+        _read(p)
+
+
+@pytest.mark.parametrize("dtd", [
+    b'<!DOCTYPE x [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;">'
+    b'<!ENTITY c "&b;&b;&b;&b;&b;&b;&b;&b;&b;&b;"><!ENTITY d "&c;&c;&c;&c;&c;&c;&c;&c;&c;&c;">]>',
+    b'<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/hostname">]>'])
+def test_xlsx_entity_declarations_are_refused(tmp_path, dtd):
+    from postprocess.lab.common import LabRecordError
+    base = workbook(tmp_path / "a.xlsx")
+    def edit(x):
+        x = x.replace(b"?>", b"?>" + dtd, 1) if b"?>" in x[:100] else dtd + x
+        return x.replace(b"<v>0</v>", b"<v>&d;</v>" if b"&d" in dtd else b"<v>&e;</v>", 1)
+    p = rewrite(base, tmp_path / "dtd.xlsx", SHEET, edit)
+    with pytest.raises(LabRecordError, match="declares a DTD"):
+        _read(p)
+    r = shpb("import-lab", p, "--out", tmp_path / "l.h5", *LAB_ARGS)
+    one_line(r, "declares a DTD")
+
+
+# ------------------------------------------------------------------------------------------------
+# item 21: encodings
+# ------------------------------------------------------------------------------------------------
+def test_a_utf16_lab_file_is_read_and_a_bom_table_too(tmp_path):
+    from postprocess.lab.tables import read_table
+    csvf = lab_csv(tmp_path / "lab.csv", n=500)
+    text = open(csvf).read()
+    u16 = tmp_path / "u16.csv"
+    u16.write_bytes(text.encode("utf-16"))
+    t = read_table(str(u16))
+    assert t.names == ["time", "incident", "transmitted"] and len(t.lines) == 500
+    raw = tmp_path / "raw16.csv"
+    raw.write_bytes(text.encode("utf-16-le"))
+    from postprocess.lab.common import LabRecordError
+    with pytest.raises(LabRecordError, match="utf-16-le"):
+        read_table(str(raw))
+    from shpbkit.sweep import plan
+    table = tmp_path / "bom.table"
+    table.write_bytes(b"\xef\xbb\xbfdescription v0\na 5\n")
+    assert plan(str(table), str(tmp_path / "o"))[0].params.v0 == 5
+
+
+def test_the_same_file_as_incident_and_transmitted_is_refused(tmp_path):
+    csvf = lab_csv(tmp_path / "lab.csv")
+    r = shpb("import-lab", "--incident-file", csvf, "--transmitted-file", csvf, "--out", tmp_path / "l.h5",
+             *LAB_ARGS)
+    one_line(r, "--transmitted-file", "same file as --incident-file", "not allowed")
+    assert not (tmp_path / "l.h5").exists()
