@@ -36,6 +36,33 @@ from .errors import KitError
 
 _ADDRESS = re.compile(r"^(tcp)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([0-9]{1,5})$")
 CONNECT_TIMEOUT_S = 10.0
+# the scheduler is asked whether it is there every PROBE_EVERY_S seconds while tasks are out (each
+# question waits PROBE_TIMEOUT_S); when it has not answered for SILENCE_S seconds (environment
+# variable SHPB_DASK_SILENCE_S), the runs still out whose results are not on disk fail
+PROBE_EVERY_S = 10.0
+PROBE_TIMEOUT_S = 10.0
+SILENCE_S = 60.0
+# loggers whose messages (Dask's tracebacks of a lost scheduler or worker) the sweep replaces by its
+# own one line per run
+DASK_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def silence_s() -> float:
+    try:
+        v = float(os.environ.get("SHPB_DASK_SILENCE_S", SILENCE_S))
+    except ValueError:
+        return SILENCE_S
+    return v if v > 0 else SILENCE_S
+
+
+def quiet_dask_logs() -> None:
+    """Only critical messages from Dask and its event loop: a lost scheduler is reported by the
+    sweep, once per run, not by ~60 lines of tracebacks."""
+    import logging
+    names = set(DASK_LOGGERS) | {n for n in list(logging.root.manager.loggerDict)
+                                 if n.split(".")[0] in DASK_LOGGERS}
+    for name in names:      # Dask's configuration gives some of them levels of their own
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 class ExecutorError(KitError):
@@ -60,6 +87,7 @@ class Hooks:
     end: Callable
     tick: Callable
     stop: threading.Event
+    done_on_disk: Callable = lambda r: False   # run's result is on disk and finished (shpbkit.sweep.finished)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -122,9 +150,14 @@ class LocalExecutor:
 # ------------------------------------------------------------------------------------------------
 def check_address(address: str) -> str:
     """``tcp://HOST:PORT``, else ExecutorError naming the value and what is allowed."""
-    m = _ADDRESS.match(address) if isinstance(address, str) else None
+    m = _ADDRESS.match(address) if isinstance(address, str) and len(address) <= 300 else None
+    host = m.group(2) if m else ""
+    if m and not host.startswith("[") and (len(host) > 253 or any(not 1 <= len(x) <= 63 for x in host.split("."))):
+        raise ExecutorError(f"--scheduler {address[:80]!r}{'...' if len(address) > 80 else ''} is not allowed: "
+                            f"expected a host name of at most 253 characters, each dot-separated label 1 to 63 "
+                            f"(tcp://HOST:PORT; docs/cluster.md)")
     if not m or not 1 <= int(m.group(3)) <= 65535:
-        raise ExecutorError(f"--scheduler {address!r} is not allowed: expected a Dask scheduler's address "
+        raise ExecutorError(f"--scheduler {str(address)[:80]!r} is not allowed: expected a Dask scheduler's address "
                             f"tcp://HOST:PORT (PORT 1-65535; docs/cluster.md)")
     return address
 
@@ -148,6 +181,7 @@ class DaskExecutor:
             raise ExecutorError(f"--scheduler {address}: Dask distributed is not installed here (Debian: apt-get "
                                 f"install python3-distributed; tools/install-deps.sh)") from None
         self.address, self.cap = address, jobs
+        quiet_dask_logs()
         try:
             self.client = distributed.Client(address, timeout=timeout, set_as_default=False)
         except Exception as e:  # noqa: BLE001 - any failure to connect is the user's address or cluster
@@ -166,24 +200,41 @@ class DaskExecutor:
         self._left: Dict = {}
 
     def _check_workers(self) -> Dict:
-        """Every connected worker imports this kit and is at its commit (the commit is in every result
-        file; a result of another commit would be run again by the next resume)."""
+        """Every connected worker imports this kit and computes with the same model sources: its
+        ``physics_sha256`` (shpbkit/fingerprint.py, what resume trusts; two checkouts at the same
+        commit with different uncommitted edits differ there) is this kit's."""
         from .engines import kit_version
+        from .fingerprint import physics_sha256
         try:
             info = self.client.run(worker_info, on_error="return")
         except Exception as e:  # noqa: BLE001
             raise ExecutorError(f"--scheduler {self.address}: cannot ask the workers ({_one_line(e)})") from None
         mine = self.kit_version = kit_version()
+        phys = self.physics_sha256 = physics_sha256()
         for addr, v in sorted(info.items()):
-            if isinstance(v, BaseException):
+            if isinstance(v, BaseException) or not isinstance(v, dict):
                 raise ExecutorError(f"--scheduler {self.address}: worker {addr} cannot run the kit ({_one_line(v)}): "
                                     f"start `dask worker` with PYTHONPATH set to the kit's checkout "
                                     f"(docs/cluster.md)")
-            if v.get("kit_version") != mine:
-                raise ExecutorError(f"--scheduler {self.address}: worker {addr} runs kit {v.get('kit_version')} "
-                                    f"({v.get('kit_root')}), this kit is {mine}: every node needs the same kit "
-                                    f"checkout (docs/cluster.md)")
+            if v.get("physics_sha256") != phys:
+                raise ExecutorError(f"--scheduler {self.address}: worker {addr} computes with other model sources "
+                                    f"(physics_sha256 {str(v.get('physics_sha256'))[:12]}..., kit "
+                                    f"{v.get('kit_version')}, {v.get('kit_root')}), this kit's are {phys[:12]}... "
+                                    f"(kit {mine}): every node needs the same kit checkout (docs/cluster.md)")
         return info
+
+    def _probe(self) -> bool:
+        """True if the scheduler answers within PROBE_TIMEOUT_S (a stopped or lost one does not)."""
+        if self.client.status not in ("running", "connecting"):
+            return False
+
+        async def ask():
+            await self.client.scheduler.identity()
+        try:
+            self.client.sync(ask, callback_timeout=PROBE_TIMEOUT_S)
+            return True
+        except Exception:  # noqa: BLE001 - a time-out, a closed connection: not there
+            return False
 
     def describe(self) -> str:
         cap = f", at most {self.cap} at a time" if self.cap else ""
@@ -203,7 +254,8 @@ class DaskExecutor:
 
         def submit(r):
             before[r.key] = h.snapshot(r)
-            job = task_job(r, h.engine, h.options, h.log(r), command, self.token, self.kit_version)
+            job = task_job(r, h.engine, h.options, h.log(r), command, self.token, self.kit_version,
+                           getattr(self, "physics_sha256", None))
             f = self.client.submit(run_remote, job, key=f"shpb-run-{r.key}-{self.token}", pure=False)
             self._left[f] = r
 
@@ -212,9 +264,14 @@ class DaskExecutor:
                 begun.add(r.key)
                 h.begin(r)
 
+        heard = last_probe = time.time()
+        silence = silence_s()
+        checked: Dict[str, Any] = {}
         while queue or self._left:
             while queue and (not self.cap or len(self._left) < self.cap):
                 submit(queue.pop(0))
+            if events:
+                heard = time.time()
             while events:
                 _, msg = events.popleft()
                 r = by_key.get(msg.get("key")) if isinstance(msg, dict) else None
@@ -226,7 +283,18 @@ class DaskExecutor:
                     h.on_line(r, str(msg.get("line", "")))
             for f, r in list(self._left.items()):
                 if not f.done():
+                    # a result on disk counts (the shared folder is the record): the task's answer may
+                    # never come back from a stopped scheduler
+                    now = h.snapshot(r)
+                    if now != before[r.key] and checked.get(r.key) != now and h.done_on_disk(r):
+                        del self._left[f]
+                        start(r)
+                        h.end(r, before[r.key], None, None)
+                        heard = time.time()
+                    else:
+                        checked[r.key] = now       # (not finished: looked at again only when it changes)
                     continue
+                heard = time.time()
                 del self._left[f]
                 start(r)
                 error, wall = None, None
@@ -239,6 +307,24 @@ class DaskExecutor:
                     if not out.get("ok"):
                         error = KitError(f"on worker {out.get('worker')}: {out.get('message')}")
                 h.end(r, before[r.key], error, wall)
+            now = time.time()
+            if self._left and now - last_probe >= PROBE_EVERY_S:
+                last_probe = now
+                if self._probe():
+                    heard = time.time()
+            if self._left and time.time() - heard > silence:
+                why = KitError(f"the Dask scheduler at {self.address} did not answer for {silence:.0f} s "
+                               f"(SHPB_DASK_SILENCE_S): the run's result is not on disk")
+                for f, r in list(self._left.items()):
+                    del self._left[f]
+                    start(r)
+                    h.end(r, before[r.key], why, None)
+                for r in queue:
+                    start(r)
+                    h.end(r, h.snapshot(r), why, None)
+                queue.clear()
+                self.lost = True
+                break
             time.sleep(0.2)
             h.tick()
 
@@ -254,11 +340,15 @@ class DaskExecutor:
     def close(self) -> None:
         if self.client.status in ("closed", "closing"):
             return
+        if not getattr(self, "lost", False):
+            try:
+                self.client.unsubscribe_topic("shpb-sweep-" + self.token)
+            except Exception:  # noqa: BLE001
+                pass
         try:
-            self.client.unsubscribe_topic("shpb-sweep-" + self.token)
-        except Exception:  # noqa: BLE001
+            self.client.close(timeout=PROBE_TIMEOUT_S)   # a stopped scheduler must not hold the sweep
+        except Exception:  # noqa: BLE001 - a lost scheduler: nothing left to close
             pass
-        self.client.close()
 
 
 def make_executor(scheduler: Optional[str], jobs: Optional[int]):
@@ -271,13 +361,14 @@ def make_executor(scheduler: Optional[str], jobs: Optional[int]):
 # ------------------------------------------------------------------------------------------------
 # what runs on a Dask worker (this module must be importable there: the kit on PYTHONPATH)
 # ------------------------------------------------------------------------------------------------
-def task_job(r, engine: str, options, log: str, command: str, token: str, kit_version: Optional[str] = None) -> Dict:
+def task_job(r, engine: str, options, log: str, command: str, token: str, kit_version: Optional[str] = None,
+             physics_sha256: Optional[str] = None) -> Dict:
     """The data a task gets: nothing in it is evaluated, the parameters are checked again on the
     worker (shpbkit.engines.run_case)."""
     return {"params": dict(r.params.to_dict()), "engine": engine,
             "options": None if options is None else options.to_dict(), "result": r.result, "log": log,
             "description": r.description, "command": command, "token": token, "key": r.key,
-            "kit_version": kit_version}
+            "kit_version": kit_version, "physics_sha256": physics_sha256}
 
 
 _ACTIVE: Dict[str, set] = collections.defaultdict(set)   # sweep token -> native ids of threads running its tasks
@@ -289,8 +380,10 @@ def worker_info() -> Dict:
     """Run on every worker before a sweep: the kit it imports and that kit's commit (kept for the
     tasks, which compare it with the sweep's)."""
     from .engines import ROOT, kit_version
+    from .fingerprint import physics_sha256
     _KIT["kit_version"] = kit_version()
-    return {"kit_root": ROOT, "kit_version": _KIT["kit_version"]}
+    _KIT["physics_sha256"] = physics_sha256()
+    return {"kit_root": ROOT, "kit_version": _KIT["kit_version"], "physics_sha256": _KIT["physics_sha256"]}
 
 
 def run_remote(job: Dict) -> Dict:
@@ -329,12 +422,14 @@ def run_remote(job: Dict) -> Dict:
             return {"ok": False, "worker": where, "wall": time.time() - t0,
                     "message": f"the sweep folder {folder} does not exist on this worker: the workers and the "
                                f"sweep command need a shared file system (docs/cluster.md)"}
-        if "kit_version" not in _KIT:        # a worker that joined after the sweep started
+        if "physics_sha256" not in _KIT:        # a worker that joined after the sweep started
             worker_info()
-        if job.get("kit_version") is not None and job["kit_version"] != _KIT["kit_version"]:
+        if job.get("physics_sha256") is not None and job["physics_sha256"] != _KIT["physics_sha256"]:
             return {"ok": False, "worker": where, "wall": time.time() - t0,
-                    "message": f"this worker runs kit {_KIT['kit_version']}, the sweep's is {job['kit_version']}: "
-                               f"every node needs the same kit checkout (docs/cluster.md)"}
+                    "message": f"this worker computes with other model sources (physics_sha256 "
+                               f"{_KIT['physics_sha256'][:12]}..., kit {_KIT['kit_version']}), the sweep's are "
+                               f"{job['physics_sha256'][:12]}... (kit {job.get('kit_version')}): every node needs "
+                               f"the same kit checkout (docs/cluster.md)"}
         from .engines import EngineOptions, run_case
         from .params import parse_params
         p = parse_params(job["params"])

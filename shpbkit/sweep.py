@@ -499,7 +499,8 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                            f"        log: {r.log}")
                 return
             r.log = os.path.join(out, RUNS, r.key + ".log")
-            os.replace(running_log(r), r.log)
+            if os.path.exists(running_log(r)):
+                os.replace(running_log(r), r.log)
             r.status, r.progress = "ran", 1.0
             if not quiet:
                 prog.event(f"[sweep] done line {r.line} ({r.description}) in {r.wall:.1f} s")
@@ -513,7 +514,8 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                 old[s] = signal.signal(s, on_signal)
         from .executors import Hooks
         hooks = Hooks(engine=engine, options=options, log=running_log, snapshot=lambda r: _identity(r.result),
-                      begin=begin, on_line=on_line, end=end, tick=prog.show, stop=stop)
+                      begin=begin, on_line=on_line, end=end, tick=prog.show, stop=stop,
+                      done_on_disk=lambda r: finished(r.result, r.params, engine, options=options) is None)
         try:
             executor.run(todo, hooks)
         except _Stop as e:

@@ -20,7 +20,15 @@ import pytest
 import synthetic as syn
 from postprocess import schema
 from postprocess.schema import SchemaError
-from test_hostile import SHPB, copy_of, one_line, shpb
+from test_hostile import SHPB, _limit, copy_of, one_line
+
+TIMEOUT = float(os.environ.get("SHPB_TEST_TIMEOUT", "300"))
+
+
+def shpb(*args, **kw):
+    """./shpb with the memory limit of test_hostile; a hang ends (and fails the test) after TIMEOUT."""
+    return subprocess.run([SHPB, *map(str, args)], capture_output=True, text=True, timeout=TIMEOUT,
+                          preexec_fn=_limit, **kw)
 
 LAB_ARGS = ["--bar-E", "200e9", "--bar-diameter", "0.02", "--bar-density", "7800", "--incident-gauge-to-face",
             "0.5", "--transmitted-gauge-to-face", "0.5", "--specimen-length", "0.02", "--specimen-diameter",
@@ -327,3 +335,124 @@ def test_the_same_file_as_incident_and_transmitted_is_refused(tmp_path):
              *LAB_ARGS)
     one_line(r, "--transmitted-file", "same file as --incident-file", "not allowed")
     assert not (tmp_path / "l.h5").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# items 5, 6, 18 and 15 (scheduler address): the Dask executor, with a stand-in client (no port)
+# ------------------------------------------------------------------------------------------------
+class _NeverDone:
+    def done(self):
+        return False
+
+
+class _StoppedClient:
+    """What a sweep sees of a scheduler stopped with SIGSTOP: tasks never finish, questions time out."""
+    status = "running"
+
+    def subscribe_topic(self, topic, handler):
+        pass
+
+    def submit(self, *a, **kw):
+        return _NeverDone()
+
+    def sync(self, *a, **kw):
+        raise TimeoutError("no answer")
+
+    def cancel(self, futs):
+        pass
+
+    def run(self, *a, **kw):
+        raise TimeoutError("no answer")
+
+    def close(self, timeout=None):
+        self.status = "closed"
+
+
+def _executor(client):
+    from shpbkit.executors import DaskExecutor
+    ex = DaskExecutor.__new__(DaskExecutor)
+    ex.address, ex.cap, ex.client, ex.token, ex._left = "tcp://127.0.0.1:1", None, client, "t" * 16, {}
+    ex.kit_version, ex.physics_sha256 = "k", "p" * 64
+    return ex
+
+
+def test_a_stopped_scheduler_times_out_and_results_on_disk_count(tmp_path, monkeypatch):
+    import threading
+    from types import SimpleNamespace
+    from shpbkit import executors
+    from shpbkit.executors import Hooks
+    from shpbkit.params import DEFAULTS
+    monkeypatch.setattr(executors, "PROBE_EVERY_S", 0.1)
+    monkeypatch.setenv("SHPB_DASK_SILENCE_S", "1.5")
+    runs = [SimpleNamespace(key=k, params=DEFAULTS, result=str(tmp_path / f"{k}.h5"), description=k, status="pending")
+            for k in ("a", "b")]
+    ended = {}
+
+    def snapshot(r):
+        return os.path.exists(r.result) and os.stat(r.result).st_mtime_ns
+
+    hooks = Hooks(engine="yade", options=None, log=lambda r: r.result + ".log", snapshot=snapshot,
+                  begin=lambda r: None, on_line=lambda r, line: None,
+                  end=lambda r, before, error, wall=None: ended.setdefault(r.key, error), tick=lambda: None,
+                  stop=threading.Event(), done_on_disk=lambda r: os.path.exists(r.result))
+    ex = _executor(_StoppedClient())
+    t = threading.Thread(target=ex.run, args=(runs, hooks), daemon=True)
+    t.start()
+    time.sleep(0.5)
+    open(runs[0].result, "w").write("the worker wrote this result before the scheduler stopped")
+    t.join(30)
+    assert not t.is_alive(), "the sweep waits forever on a stopped scheduler"
+    assert ended["a"] is None                                   # its result on disk counts
+    assert "did not answer" in str(ended["b"]) and "SHPB_DASK_SILENCE_S" in str(ended["b"])
+    ex.close()
+
+
+def test_workers_with_other_model_sources_are_refused(monkeypatch):
+    from shpbkit import executors
+    from shpbkit.engines import kit_version
+    from shpbkit.errors import KitError
+
+    class Client(_StoppedClient):
+        def run(self, fn, *a, **kw):
+            return {"tcp://w:1": {"kit_version": kit_version(), "kit_root": "/elsewhere", "physics_sha256": "0" * 64}}
+    ex = _executor(Client())
+    with pytest.raises(KitError, match="physics_sha256") as e:
+        ex._check_workers()
+    assert "\n" not in str(e.value)
+    monkeypatch.setitem(executors._KIT, "physics_sha256", "0" * 64)
+    monkeypatch.setitem(executors._KIT, "kit_version", kit_version())
+    out = executors.run_remote({"params": {}, "engine": "yade", "options": None, "result": "/nonexistent/x.h5",
+                                "log": "/nonexistent/x.log", "description": "", "command": "", "token": "t",
+                                "key": "k", "kit_version": kit_version(), "physics_sha256": "1" * 64})
+    assert not out["ok"]
+    import tempfile
+    d = tempfile.mkdtemp()
+    try:
+        out = executors.run_remote({"params": {}, "engine": "yade", "options": None, "result": d + "/x.h5",
+                                    "log": d + "/x.log", "description": "", "command": "", "token": "t", "key": "k",
+                                    "kit_version": kit_version(), "physics_sha256": "1" * 64})
+        assert not out["ok"] and "physics_sha256" in out["message"], out
+    finally:
+        os.rmdir(d)
+
+
+def test_dask_messages_are_silenced_and_a_long_host_is_one_line(monkeypatch, capsys):
+    import logging
+    import distributed
+    from shpbkit.executors import DaskExecutor, check_address
+    from shpbkit.errors import KitError
+
+    class Fake:
+        def __init__(self, *a, **kw):
+            raise OSError("no scheduler")
+    monkeypatch.setattr(distributed, "Client", Fake)
+    with pytest.raises(KitError):
+        DaskExecutor("tcp://127.0.0.1:8786")
+    assert not logging.getLogger("distributed.client").isEnabledFor(logging.ERROR)
+    for host in ("a" * 300, "a" * 64 + ".b"):
+        with pytest.raises(KitError, match="not allowed") as e:
+            check_address(f"tcp://{host}:8786")
+        assert len(str(e.value)) < 400
+    r = shpb("sweep", os.path.join(os.path.dirname(SHPB), "yade_scripts", "table1.table"), "--out",
+             "/nonexistent/sweep-x", "--scheduler", f"tcp://{'h' * 300}:8786")
+    one_line(r, "--scheduler", "not allowed")
