@@ -15,6 +15,7 @@ import numpy as np
 from . import specimen as S
 from . import waves as W
 from .schema import MODE_NAMES
+from .waves import AnalysisError
 
 
 def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = None,
@@ -47,6 +48,13 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
             _finite(result, name)
     t, dt, (g_i, g_t) = W.uniform_time(result["time"], result["bars/incident_gauge_strain"],
                                        result["bars/transmitted_gauge_strain"])
+    span = float(t[-1] - t[0])
+    if length is not None and not (math.isfinite(length) and 4 * dt <= length <= span):
+        raise AnalysisError(f"--window {length!r} is not allowed: expected a window length from 4 samples "
+                            f"({4 * dt:.4g} s) to the record's length ({span:.4g} s)")
+    if start is not None and not (math.isfinite(start) and float(t[0]) <= start < float(t[-1])):
+        raise AnalysisError(f"--pulse-start {start!r} is not allowed: expected a time within the record "
+                            f"({float(t[0]):.4g} s to {float(t[-1]):.4g} s)")
     if start is None and geom.get("incident_start_source") == "manual" and "incident_start" in geom:
         start = float(geom["incident_start"])   # a manual start given when the lab record was imported
     if result["attrs"].get("source") == "lab":   # manual starts, bar lengths: postprocess/lab/windows.py

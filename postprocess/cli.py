@@ -151,6 +151,10 @@ def dispatch(ap, args, user_errors=()) -> int:
     except MemoryError:
         sys.stderr.write(f"{ap.prog} {args.command}: error: out of memory\n")
         return 2
+    except RecursionError:      # JSON or a path nested thousands deep: a user's input, not a bug
+        sys.stderr.write(f"{ap.prog} {args.command}: error: an input is nested too deeply (JSON, a path), not "
+                         f"allowed: expected at most a few hundred levels\n")
+        return 2
     except Exception as e:
         if not (isinstance(e, tuple(user_errors)) or getattr(e, "user_error", False)):
             raise

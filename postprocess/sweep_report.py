@@ -318,8 +318,8 @@ def load_sweep(path: str) -> Dict:
     try:
         with open(j, encoding="utf-8") as fh:
             doc = json.load(fh)
-    except (ValueError, UnicodeDecodeError) as e:
-        raise _bad(path, f"not JSON ({e})") from None
+    except (ValueError, UnicodeDecodeError, RecursionError) as e:
+        raise _bad(path, f"not JSON ({e or 'nested too deeply'})") from None
     if not isinstance(doc, dict):
         raise _bad(path, f"a JSON {type(doc).__name__}, not an object")
     need = {"runs": list, "units": dict, "table": str, "engine": str}

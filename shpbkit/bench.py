@@ -42,6 +42,9 @@ def cmd_bench(args) -> int:
                                 options=parse_options(args.engine_option or []) if args.engine_option else None)
         print(json.dumps(res, indent=1))
         return 0
+    if isinstance(args.repeat, bool) or not 1 <= args.repeat <= 1000:
+        from .errors import KitError
+        raise KitError(f"--repeat {args.repeat!r} is not allowed: expected an integer from 1 to 1000")
     res = {"base_case_yade": bench_base(args.repeat)}
     if args.table1:
         from .sweep import bench_table1

@@ -82,10 +82,10 @@ def merge(table, new):
 
 
 def write_atomic(path, text):
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".calib.")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    """The schema's atomic writer: a temporary file in the same folder, fsync, rename; ordinary
+    permissions (0666 less the umask); on any error no temporary file is left, the old file stays."""
+    from postprocess.schema import atomic_text
+    return atomic_text(path, text)
 
 
 def static_platen_stiffness(m) -> float:

@@ -213,7 +213,8 @@ def run_crosscheck(names: Iterable[str], out_dir: str, reuse: bool = False, sets
         files = {}
         for eng in (REFERENCE, OTHER):
             f = os.path.join(folder, f"{eng}.h5")
-            if not (reuse and os.path.exists(f)):
+            from .sweep import reusable   # --reuse: only a file of these parameters (a resume's checks)
+            if not (reuse and reusable(f, p, eng, options_for(eng, p), on_line)):
                 if on_line:
                     on_line(f"running {name} on {eng}")
                 run_case(p, f, engine=eng, description=name, options=options_for(eng, p))

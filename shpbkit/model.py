@@ -358,8 +358,15 @@ def critical_time_step(m: Model) -> float:
 def time_step(m: Model) -> float:
     """The run's time step: ``dt`` if given (checked against the critical step), else
     ``dt_safety`` times the critical step."""
-    crit = critical_time_step(m)
+    try:
+        crit = critical_time_step(m)
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        crit = math.nan
     p = m.params
+    if not (math.isfinite(crit) and crit > 0):
+        from .errors import ParameterError
+        raise ParameterError("bar_mass, specimen_mass and the stiffnesses", "(together)",
+                             "values whose mass-spring system has a finite critical time step")
     if p.dt > 0:
         if p.dt > crit:
             from .errors import ParameterError

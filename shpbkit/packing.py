@@ -68,30 +68,94 @@ def path(p) -> str:
     return os.path.join(os.path.expanduser("~"), ".cache", "shpb-kit", "packings", name)
 
 
+TMP_PREFIX = "shpb-pack-"
+
+
+def _die_with_parent() -> None:
+    """In the pack.py child: SIGKILL when the process that started it dies (also by SIGKILL), so
+    that no pack.py is orphaned."""
+    import ctypes
+    import signal
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def clean_stale_tmp(base: str = None) -> list:
+    """Remove the shpb-pack-PID-* folders of packers that were killed (PID no longer running)."""
+    from postprocess.schema import pid_alive
+    import shutil
+    base = base or tempfile.gettempdir()
+    gone = []
+    try:
+        names = os.listdir(base)
+    except OSError:
+        return gone
+    for n in names:
+        parts = n[len(TMP_PREFIX):].split("-", 1)
+        if not n.startswith(TMP_PREFIX) or not parts[0].isdigit():
+            continue
+        pid = int(parts[0])
+        if pid == os.getpid() or pid_alive(pid):
+            continue
+        full = os.path.join(base, n)
+        if os.path.isdir(full) and not os.path.islink(full):
+            shutil.rmtree(full, ignore_errors=True)
+            gone.append(n)
+    return gone
+
+
 def make(p, quiet: bool = True) -> str:
-    """Run yade_scripts/pack.py for ``p`` (if its file is not there yet); returns the file's path."""
+    """Run yade_scripts/pack.py for ``p`` (if its file is not there yet, or the cached one is not a
+    readable packing: it is made again); returns the file's path.  The file is written atomically
+    (postprocess.schema.atomic_text: fsync, ordinary permissions, nothing left on a full disk); the
+    child dies with this process; the temporary folders of killed packers are removed."""
     out = path(p)
     if os.path.exists(out):
-        return out
+        why = _unreadable(out)
+        if why is None:
+            return out
+        if os.path.dirname(out) == FOLDER:      # a shipped packing is never replaced silently
+            from .errors import KitError
+            raise KitError(f"{out}: the shipped packing is not readable ({why}), not allowed: expected the file "
+                           f"as shipped (git checkout {os.path.relpath(out, ROOT)})")
     from .engines import PYTHON, engine_env
     from .errors import EngineError
+    from postprocess.schema import atomic_text
     os.makedirs(os.path.dirname(out), exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="shpb-pack-") as tmp:
+    clean_stale_tmp()
+    with tempfile.TemporaryDirectory(prefix=f"{TMP_PREFIX}{os.getpid()}-") as tmp:
         sp_file, res = os.path.join(tmp, "spec.json"), os.path.join(tmp, "packing.json")
         with open(sp_file, "w") as f:
             json.dump(spec(p), f)
         proc = subprocess.run([PYTHON, SCRIPT, sp_file, res], cwd=tmp, env=engine_env("yade"),
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, preexec_fn=_die_with_parent)
         if proc.returncode != 0 or not os.path.exists(res):
             tail = [l for l in (proc.stdout + proc.stderr).splitlines() if l.strip()]
             raise EngineError("yade", SCRIPT, tmp, proc.returncode, tail[-1] if tail else "no output")
         doc = json.load(open(res))
     doc["spec"] = spec(p)
-    fd, tmpf = tempfile.mkstemp(dir=os.path.dirname(out), prefix=".packing.")
-    with os.fdopen(fd, "w") as f:
-        json.dump(doc, f, sort_keys=True)
-    os.replace(tmpf, out)
+    atomic_text(out, json.dumps(doc, sort_keys=True))
     return out
+
+
+def _read(f: str) -> Dict:
+    with open(f) as fh:
+        doc = json.load(fh)
+    if not isinstance(doc, dict) or not all(isinstance(doc.get(k), list) for k in ("x", "y", "r")) \
+            or not len(doc["x"]) == len(doc["y"]) == len(doc["r"]) or "solid_fraction" not in doc:
+        raise ValueError("expected a JSON object with lists x, y, r of one length and solid_fraction")
+    return doc
+
+
+def _unreadable(f: str):
+    """None if ``f`` is a readable packing file, else why not."""
+    try:
+        _read(f)
+    except (OSError, ValueError, RecursionError) as e:
+        return f"{type(e).__name__}: {e}"
+    return None
 
 
 def near_pairs(pos: np.ndarray, r: np.ndarray, gap: float = BOND_GAP) -> np.ndarray:
@@ -143,7 +207,7 @@ def load(p) -> Dict:
     """The arranged packing of ``p`` (made on first use)."""
     f = make(p)
     if f not in _CACHE:
-        doc = json.load(open(f))
+        doc = _read(f)
         _CACHE[f] = dict(arrange(doc["x"], doc["y"], doc["r"], float(p.specimen_length)),
                          solid_fraction=doc["solid_fraction"])
     return _CACHE[f]

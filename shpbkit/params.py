@@ -83,14 +83,14 @@ class Params:
     alpha: float = _spec(0.0, "1/s", "global viscous damping C = alpha*m, C* = alpha*I", 0.0, 1e9)
     beta: float = _spec(0.0, "s", "contact viscous damping cn = beta*kn, cs = beta*ks", 0.0, 1.0)
     # --- bar and specimen data (paper section 3.1) ----------------------------------------------
-    bar_mass: float = _spec(2.465, "kg", "mass m of each bar", 0.0, 1e6, lo_open=True)
+    bar_mass: float = _spec(2.465, "kg", "mass m of each bar", 1e-6, 1e6)
     bar_length: float = _spec(1.0, "m", "length l of each bar", 0.0, 1e3, lo_open=True)
     bar_EF: float = _spec(58.47e6, "N", "bar section stiffness E*F", 0.0, 1e15, lo_open=True)
     bar_diameter: float = _spec(19.01e-3, "m", "bar diameter d (for reporting; the model is 1D)", 0.0, 10.0,
                                 lo_open=True)
     bar_elements: int = _spec(100, "-", "elements per bar (gauge between elements N/2 and N/2+1)", 4, 100000,
                               kind=int)
-    specimen_mass: float = _spec(0.031, "kg", "specimen mass m_SA (85 equal grains)", 0.0, 1e3, lo_open=True)
+    specimen_mass: float = _spec(0.031, "kg", "specimen mass m_SA (85 equal grains)", 1e-9, 1e3)
     specimen_length: float = _spec(22.7e-3, "m", "specimen length l_SA = 6 s + D", 0.0, 10.0, lo_open=True)
     specimen_area_factor: float = _spec(1.817, "-", "F_SA/F (paper eq 49: lam = 1.817 E_SA/E)", 0.0, 1e3,
                                         lo_open=True)

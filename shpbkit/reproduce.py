@@ -52,8 +52,14 @@ def map_table(path: str, sigmas=MAP_SIGMA, kss=MAP_KS) -> str:
     return path
 
 
-def collect(folder: str, jobs: int) -> List[Dict]:
-    files = sorted(glob.glob(os.path.join(folder, "runs", "*.h5")))
+def collect(folder: str, jobs: int, trust: bool = True) -> List[Dict]:
+    """The rows of the runs in ``folder``/runs that a resume would trust (shpbkit.sweep.usable_results:
+    rejected, tampered, renamed files, lab records are named on stderr and not counted; ``trust``
+    False, for --report-only: the runs' own kit, engine version and calibration are accepted)."""
+    from .sweep import usable_results
+    files = usable_results(folder, trust=trust) if os.path.isdir(folder) else []
+    if not files:
+        return []
     with ProcessPoolExecutor(max(1, jobs)) as ex:
         return list(ex.map(run_row, files, chunksize=4))
 
@@ -70,7 +76,8 @@ def study(out: str, seeds: int = 8, map_seeds: int = 4, jobs: Optional[int] = No
     from .sweep import sweep
     jobs = jobs or len(os.sched_getaffinity(0))
     out = os.path.abspath(out)
-    os.makedirs(out, exist_ok=True)
+    if not report_only:
+        os.makedirs(out, exist_ok=True)
     t0 = time.time()
     readings = {}
     nruns = 0
@@ -79,17 +86,21 @@ def study(out: str, seeds: int = 8, map_seeds: int = 4, jobs: Optional[int] = No
         if not report_only:
             sweep(table, d, jobs=jobs, engine=engine, base=parse_params({"reading": name}), quiet=quiet,
                   figures=False, seeds=seeds)
-        rows = collect(d, jobs)
+        rows = collect(d, jobs, trust=not report_only)
         nruns += len(rows)
         ens = R.ensembles(rows)
         readings[name] = {"doc": spec["doc"], "ens": ens, "verdicts": R.verdicts(ens), "rows": rows}
     md = os.path.join(out, "regime-map")
-    os.makedirs(md, exist_ok=True)
     if not report_only:
+        os.makedirs(md, exist_ok=True)
         sweep(map_table(os.path.join(out, "regime-map.table"), map_sigma, map_ks), md, jobs=jobs, engine=engine,
               base=parse_params({"reading": "paper"}), quiet=quiet, figures=False, seeds=map_seeds)
-    map_rows = collect(md, jobs)
+    map_rows = collect(md, jobs, trust=not report_only)
     nruns += len(map_rows)
+    if report_only and not nruns:
+        from .errors import KitError
+        raise KitError(f"--report-only with --out {out!r}: the folder holds no finished runs (table1-*/runs/*.h5, "
+                       f"regime-map/runs/*.h5), not allowed: expected the folder of a study run before")
     cells = R.regime_cells(R.ensembles(map_rows))
     wall = time.time() - t0
     all_rows = [x for rd in readings.values() for x in rd["rows"]] + map_rows
@@ -141,7 +152,30 @@ def study(out: str, seeds: int = 8, map_seeds: int = 4, jobs: Optional[int] = No
     return ctx
 
 
+def check_study_args(out: str, doc: Optional[str], report_only: bool, **counts) -> None:
+    """Everything a study's page needs, checked before any sweep runs: seed counts, the page's path
+    (a file, not a folder), and for --report-only a folder that exists (KitError, one line)."""
+    from .errors import KitError
+    from postprocess.schema import PostprocessError, check_target
+    for name, (n, top) in counts.items():
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= top:
+            raise KitError(f"{name} {n!r} is not allowed: expected an integer from 1 to {top}")
+    if doc is not None:
+        if doc.endswith(os.sep) or os.path.isdir(doc):
+            raise KitError(f"--doc {doc!r} is a folder, not allowed: expected a page's file name such as "
+                           f"{os.path.join(doc, 'page.md')}")
+        try:
+            check_target(doc, "--doc")
+        except PostprocessError as e:
+            raise KitError(str(e)) from None
+    if report_only and not os.path.isdir(out):
+        raise KitError(f"--report-only with --out {out!r}: no such folder, not allowed: expected the folder of a "
+                       f"study run before")
+
+
 def cmd_reproduce(args) -> int:
+    check_study_args(args.out, args.doc, args.report_only, **{"--seeds": (args.seeds, 10000),
+                                                                 "--map-seeds": (args.map_seeds, 10000)})
     ctx = study(args.out, seeds=args.seeds, map_seeds=args.map_seeds, jobs=args.jobs, doc=args.doc, quiet=args.quiet,
                 report_only=args.report_only)
     sys.stderr.write(f"[reproduce] {ctx['runs']} runs, {ctx['wall']:.0f} s; wrote {args.doc or 'docs/reproduction.md'}\n")

@@ -67,8 +67,12 @@ def run_row(path: str) -> Dict:
     return row(read_result(path), path)
 
 
-def collect(folder: str, jobs: int) -> List[Dict]:
-    files = sorted(glob.glob(os.path.join(folder, "runs", "*.h5")))
+def collect(folder: str, jobs: int, trust: bool = True) -> List[Dict]:
+    """The rows of the runs a resume would trust (shpbkit.reproduce.collect)."""
+    from .sweep import usable_results
+    files = usable_results(folder, trust=trust) if os.path.isdir(folder) else []
+    if not files:
+        return []
     with ProcessPoolExecutor(max(1, jobs)) as ex:
         return list(ex.map(run_row, files, chunksize=2))
 
@@ -107,12 +111,16 @@ def study(out: str, resolutions=DEFAULT_RESOLUTIONS, specimens=DEFAULT_SPECIMENS
         check_calibrations(resolutions, specimens, packing_resolutions)
     jobs = jobs or len(os.sched_getaffinity(0))
     out = os.path.abspath(out)
-    os.makedirs(out, exist_ok=True)
+    if not report_only:
+        os.makedirs(out, exist_ok=True)
     t0 = time.time()
     if not report_only:
         table = study_table(os.path.join(out, "resolution.table"), resolutions, specimens, packing_resolutions)
         sweep(table, os.path.join(out, "sweep"), jobs=jobs, engine=engine, quiet=quiet, figures=False, seeds=seeds)
-    rows = collect(os.path.join(out, "sweep"), jobs)
+    rows = collect(os.path.join(out, "sweep"), jobs, trust=not report_only)
+    if report_only and not rows:
+        raise KitError(f"--report-only with --out {out!r}: the folder holds no finished runs (sweep/runs/*.h5), not "
+                       f"allowed: expected the folder of a study run before")
     if report_only:   # the runs in the folder, whatever they are; the page says what it found
         seeds = max((len([r for r in rows if (r["reading"], r["specimen"], r["resolution"]) == k])
                      for k in {(r["reading"], r["specimen"], r["resolution"]) for r in rows}), default=0)
@@ -208,8 +216,8 @@ def cmd_resolution(args) -> int:
     for n in res:
         parse_params({"specimen_resolution": n})   # one line naming the field if not allowed
     specs = parse_list(args.specimens, "--specimens", str, ("lattice", "packing"))
-    if isinstance(args.seeds, bool) or not 1 <= args.seeds <= 1000:
-        raise KitError(f"--seeds {args.seeds!r}: expected an integer from 1 to 1000")
+    from .reproduce import check_study_args
+    check_study_args(args.out, args.doc, args.report_only, **{"--seeds": (args.seeds, 1000)})
     pres = parse_list(args.packing_resolutions, "--packing-resolutions", int, None) if args.packing_resolutions \
         else None
     for n in pres or ():

@@ -120,7 +120,7 @@ def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, op
             eopts = json.loads(_s(f.attrs["engine_options"])) if "engine_options" in f.attrs else None
             if sha is not None and sha != data_checksum(f):
                 return "its data do not match the checksum stored when it was written (edited or damaged)"
-    except (SchemaError, OSError, ValueError, KeyError, TypeError) as e:
+    except (SchemaError, OSError, ValueError, KeyError, TypeError, RecursionError) as e:
         return f"not a valid result file ({e})"
     if sha is None:
         return "it has no data checksum (data_sha256: written by an older kit)"
@@ -147,6 +147,97 @@ def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, op
             if v is None or not abs(float(v) - float(want[k])) <= 1e-12 * abs(float(want[k])):
                 return f"made with lattice calibration {k} = {v}, the current calibration gives {want[k]}"
     return None
+
+
+def current_trust(engine: str) -> Dict:
+    """What resume trusts of this kit (:func:`finished`'s ``trust``, calibration aside)."""
+    from .engines import kit_version
+    from .fingerprint import physics_sha256
+    return {"kit_version": kit_version(), "physics_sha256": physics_sha256(),
+            "engine_version": installed_engine_version(engine)}
+
+
+_KEY_NAME = re.compile(r"^[0-9a-f]{16}\.h5$")
+
+
+def result_problem(path: str, trust: bool = True, _calib: Optional[Dict] = None) -> Optional[str]:
+    """None when ``path`` (a file in a sweep's runs/) is a run that a resume would trust, else why
+    not: its name is KEY.h5 with KEY the key of the parameters, engine and engine options stored in
+    it (so a renamed, a rejected or a copied file is not counted), it is a simulation of this kit's
+    parameters, and :func:`finished` accepts it: schema, data checksum, and, with ``trust``, this
+    kit's model sources, engine version and calibration."""
+    from .errors import ParameterError
+    from .params import parse_params
+    name = os.path.basename(path)
+    if not _KEY_NAME.match(name):
+        return "its name is not KEY.h5 of a finished run (a rejected, renamed or copied file)"
+    from postprocess.schema import SchemaError, validate
+    try:
+        validate(path)
+        import h5py
+        with h5py.File(path, "r") as f:
+            source = _s(f.attrs["source"])
+            stored = json.loads(_s(f.attrs["params"]))
+            engine = _s(f.attrs["engine"])
+            eopts = json.loads(_s(f.attrs["engine_options"])) if "engine_options" in f.attrs else None
+    except (SchemaError, OSError, ValueError, KeyError, TypeError, RecursionError) as e:
+        return f"not a valid result file ({e})"
+    if source != "simulation":
+        return f"a {source!r} record, not a run"
+    from .engines import ENGINES, EngineOptions
+    if engine not in ENGINES:
+        return f"made by engine {engine!r}, not one of {', '.join(ENGINES)}"
+    try:
+        p = parse_params(stored)
+        options = EngineOptions.from_dict(eopts) if isinstance(eopts, dict) else None
+    except (ParameterError, TypeError, ValueError) as e:
+        return f"its stored parameters or engine options are not this kit's ({e})"
+    if run_key(p, engine, options) + ".h5" != name:
+        return "its name is not the key of the parameters stored in it (renamed or edited)"
+    t = None
+    if trust:
+        t = dict(current_trust(engine))
+        ck = p.replace(seed=1).to_json()
+        cache = _calib if _calib is not None else {}
+        if ck not in cache:
+            from .model import build_model
+            try:
+                cache[ck] = dict(build_model(p).calibration)
+            except KitError as e:
+                cache[ck] = f"no current calibration for it ({e})"
+        if isinstance(cache[ck], str):
+            return cache[ck]
+        t["calibration"] = cache[ck]
+    return finished(path, p, engine, t, options)
+
+
+def usable_results(folder: str, trust: bool = True, stream=None) -> List[str]:
+    """The result files in ``folder``/runs that :func:`result_problem` accepts; each other .h5 file
+    there is named on ``stream`` (default stderr) with why it is not counted."""
+    import glob
+    stream = stream or sys.stderr
+    good, calib = [], {}
+    for f in sorted(glob.glob(os.path.join(glob.escape(folder), RUNS, "*.h5"))):
+        why = result_problem(f, trust, calib)
+        if why is None:
+            good.append(f)
+        else:
+            stream.write(f"[collect] {f}: not counted: {why}\n")
+    return good
+
+
+def reusable(path: str, p: Params, engine: str, options=None, on_line=None) -> bool:
+    """True if ``path`` is a finished result of exactly these parameters, engine and options that a
+    resume would trust (``./shpb crosscheck --reuse``); else says why on ``on_line`` (a file made
+    with other parameters is run again, never reported as these)."""
+    if not os.path.exists(path):
+        return False
+    from .model import build_model
+    trust = dict(current_trust(engine), calibration=dict(build_model(p).calibration))
+    why = finished(path, p, engine, trust, options)
+    if why is not None and on_line:
+        on_line(f"{path} runs again: {why}")
+    return why is None
 
 
 _ENGINE_VERSION: Dict[str, Optional[str]] = {}

@@ -252,10 +252,14 @@ def test_xlsx_claiming_the_whole_sheet_with_empty_rows_is_read_quickly(tmp_path)
         x = x.replace(b'<dimension ref="A1:C101"/>', b'<dimension ref="A1:XFD1048576"/>')
         return x.replace(b"</sheetData>", empty + b"</sheetData>")
     p = rewrite(base, tmp_path / "claim.xlsx", SHEET, edit)
+    assert os.path.getsize(p) < 2 * 2 ** 20
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (2 ** 30, 2 ** 30)); "
+            "from postprocess.lab.tables import read_table; t = read_table(sys.argv[1]); print(t.ncols, len(t.lines))")
     t = time.time()
-    tab = _read(p)
-    assert time.time() - t < 15
-    assert tab.ncols == 3 and len(tab.lines) == 100
+    r = subprocess.run([sys.executable, "-c", code, p], capture_output=True, text=True, timeout=TIMEOUT,
+                       cwd=os.path.dirname(SHPB))
+    assert r.returncode == 0, r.stderr[-1000:]
+    assert r.stdout.split() == ["3", "100"] and time.time() - t < 30
 
 
 def test_xlsx_shared_strings_bomb_is_refused_by_its_size(tmp_path):

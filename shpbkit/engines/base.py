@@ -103,6 +103,8 @@ def parse_options(items: Iterable[str], base: EngineOptions = DEFAULT_OPTIONS) -
         if "=" not in it:
             raise OptionError(it, it, "KEY=VALUE, KEY one of " + ", ".join(f.name for f in fields(EngineOptions)))
         k, v = it.split("=", 1)
+        if k.strip() in kw:     # as a duplicate --set: the last must not silently win
+            raise OptionError(k.strip(), v, f"each engine option once (given twice: {k.strip()}={kw[k.strip()]!r} first)")
         kw[k.strip()] = _coerce_option(k.strip(), v)
     return base.replace(**kw) if kw else base
 
