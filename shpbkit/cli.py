@@ -48,9 +48,7 @@ def cmd_run(args) -> int:
     out = os.path.abspath(args.out)
     if os.path.isdir(out):
         raise KitError(f"--out {args.out!r} is a folder; give a file name such as {args.out}/run.h5")
-    if args.seeds is not None and "seed" in changed(p):
-        raise KitError(f"--set seed={p.seed} with --seeds {args.seeds} is not allowed: --seeds runs seeds 1..N; "
-                       f"expected one of them")
+    P.refuse_seed_with_seeds(args.set, args.seeds)
     # every file the run writes, before it starts: never over a device node, a FIFO or a folder
     stems = [os.path.splitext(out)[0]] if args.seeds is None else \
         [f"{os.path.splitext(out)[0]}.seed{k}" for k in range(1, min(args.seeds, 10000) + 1)]

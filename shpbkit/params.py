@@ -242,3 +242,15 @@ def parse_assignments(items: Iterable[str], base: Params | None = None) -> Param
             raise ParameterError("--set " + k, v, f"one value per key (it was already set to {values[k]!r})")
         values[k] = v
     return parse_params(values, base=base)
+
+
+def refuse_seed_with_seeds(sets, seeds) -> None:
+    """``--seeds N`` runs seeds 1..N: a ``--set seed=S`` beside it would be silently ignored, so the
+    two together are refused (ParameterError naming both)."""
+    if seeds is None:
+        return
+    for it in sets or ():
+        if isinstance(it, str) and it.split("=", 1)[0].strip() == "seed":
+            raise ParameterError(f"--set {it.strip()}", f"with --seeds {seeds}",
+                                 "one of them: --seeds N runs seeds 1..N (drop --set seed), or one seed with "
+                                 "--set seed=S (drop --seeds)")

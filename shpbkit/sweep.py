@@ -727,6 +727,8 @@ def bench_table1(jobs: Optional[int] = None, table: str = TABLE1, out: Optional[
 # ------------------------------------------------------------------------------------------------
 def cmd_sweep(args) -> int:
     from .engines import parse_options
+    from .params import refuse_seed_with_seeds
+    refuse_seed_with_seeds(args.set, args.seeds)
     base = parse_assignments(args.set) if args.set else None
     options = parse_options(args.engine_option) if args.engine_option else None
     try:

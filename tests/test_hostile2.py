@@ -460,3 +460,238 @@ def test_dask_messages_are_silenced_and_a_long_host_is_one_line(monkeypatch, cap
     r = shpb("sweep", os.path.join(os.path.dirname(SHPB), "yade_scripts", "table1.table"), "--out",
              "/nonexistent/sweep-x", "--scheduler", f"tcp://{'h' * 300}:8786")
     one_line(r, "--scheduler", "not allowed")
+
+
+def shpb_in_time(*args, timeout=60, **kw):
+    """./shpb that must answer within ``timeout`` s (a refusal is immediate; today's code started
+    sweeps or runs first): a TimeoutExpired is a failure."""
+    try:
+        return subprocess.run([SHPB, *map(str, args)], capture_output=True, text=True, timeout=timeout,
+                              preexec_fn=_limit, **kw)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"./shpb {' '.join(map(str, args))} did not refuse within {timeout} s")
+
+
+# ------------------------------------------------------------------------------------------------
+# items 7 and 19: what a study counts, and its arguments checked before any sweep
+# ------------------------------------------------------------------------------------------------
+def test_collect_counts_only_runs_a_resume_would_trust(tmp_path, chain, capsys):
+    from shpbkit import reproduce, resolution
+    runs = tmp_path / "study" / "runs"
+    runs.mkdir(parents=True)
+    from shpbkit.params import DEFAULTS
+    p = copy_of(chain, runs / "0123456789abcdef.h5")             # a run of this kit whose name is not its key
+    with h5py.File(p, "a") as f:
+        f.attrs["engine"], f.attrs["params"] = "yade", DEFAULTS.to_json()
+    copy_of(chain, runs / "cccccccccccccccc.h5")                 # another engine's file
+    copy_of(chain, runs / "0123456789abcdef.rejected.h5")        # a sweep's rejected result
+    syn.analytic_file(str(runs / "aaaaaaaaaaaaaaaa.h5"))         # a lab record
+    p = copy_of(chain, runs / "bbbbbbbbbbbbbbbb.h5")
+    with h5py.File(p, "a") as f:                                 # tampered, and without params
+        del f.attrs["params"]
+    for mod in (reproduce, resolution):
+        assert mod.collect(str(tmp_path / "study"), 1, trust=False) == []
+    err = capsys.readouterr().err
+    assert err.count("not counted") == 10
+    assert "not the key" in err and "rejected" in err and "'lab' record" in err and "params" in err
+    assert "'numpy-chain'" in err
+
+
+def test_study_arguments_are_checked_before_any_sweep(tmp_path):
+    doc = tmp_path / "page.md"
+    for argv, needle in [(["reproduce", "--map-seeds", "0"], "--map-seeds 0"), (["reproduce", "--seeds", "0"],
+                                                                                 "--seeds 0"),
+                         (["resolution", "--seeds", "0"], "--seeds 0")]:
+        r = shpb_in_time(*argv, "--out", tmp_path / "r", "--doc", doc)
+        one_line(r, needle, "not allowed")
+    (tmp_path / "d").mkdir()
+    for cmd in ("reproduce", "resolution"):
+        one_line(shpb_in_time(cmd, "--out", tmp_path / "r", "--doc", str(tmp_path / "d") + "/"), "--doc", "folder")
+        one_line(shpb_in_time(cmd, "--report-only", "--out", tmp_path / "missing", "--doc", doc), "--report-only",
+                 "no such folder")
+        (tmp_path / "empty").mkdir(exist_ok=True)
+        one_line(shpb_in_time(cmd, "--report-only", "--out", tmp_path / "empty", "--doc", doc, timeout=120),
+                 "--report-only", "no finished runs")
+    assert not doc.exists() and not (tmp_path / "r").exists() and not (tmp_path / "missing").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# item 8: crosscheck --reuse checks what a file was made with
+# ------------------------------------------------------------------------------------------------
+def test_reuse_refuses_a_file_of_other_parameters(tmp_path, chain):
+    from shpbkit.params import DEFAULTS
+    from shpbkit.sweep import reusable
+    said = []
+    p = copy_of(chain, tmp_path / "yade.h5")
+    assert reusable(p, DEFAULTS.replace(v0=9.0), "yade", None, said.append) is False
+    assert said and "runs again" in said[0]
+    assert reusable(str(tmp_path / "none.h5"), DEFAULTS, "yade") is False
+    src = open(os.path.join(os.path.dirname(SHPB), "shpbkit", "crosscheck.py")).read()
+    assert "reusable(f, p, eng" in src
+
+
+# ------------------------------------------------------------------------------------------------
+# item 9: packings
+# ------------------------------------------------------------------------------------------------
+def test_a_packing_without_calibration_is_refused_before_it_is_built(tmp_path):
+    env = dict(os.environ, SHPB_PACKINGS=str(tmp_path / "pk"))
+    t = time.time()
+    r = shpb_in_time("run", "--set", "specimen=packing", "--set", "specimen_resolution=49", "--out",
+                     tmp_path / "r.h5", env=env, timeout=40)
+    one_line(r, "no stiffness calibration", "specimen=packing")
+    assert time.time() - t < 40 and not (tmp_path / "pk").exists()
+
+
+def _fake_pack(tmp_path, monkeypatch, calls):
+    import subprocess as sp
+    from shpbkit import packing
+
+    def run(argv, **kw):
+        calls.append(argv)
+        doc = {"x": [0.001, 0.003], "y": [0.0, 0.0], "r": [0.001, 0.001], "solid_fraction": 0.5}
+        with open(argv[-1], "w") as f:
+            json.dump(doc, f)
+        return sp.CompletedProcess(argv, 0, "", "")
+    monkeypatch.setattr(packing.subprocess, "run", run)
+    monkeypatch.setenv("SHPB_PACKINGS", str(tmp_path / "pk"))
+    return packing
+
+
+def test_a_corrupt_packing_cache_is_made_again_with_ordinary_permissions(tmp_path, monkeypatch):
+    from shpbkit.params import parse_assignments
+    calls = []
+    packing = _fake_pack(tmp_path, monkeypatch, calls)
+    p = parse_assignments(["specimen=packing", "specimen_resolution=49"])
+    f = packing.path(p)
+    os.makedirs(os.path.dirname(f))
+    open(f, "w").write('{"x": [1, 2')                     # cut off while written by an old kit
+    assert packing.make(p) == f and len(calls) == 1
+    assert json.load(open(f))["spec"] == packing.spec(p)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(os.stat(f).st_mode) == 0o666 & ~umask
+    assert sorted(os.listdir(os.path.dirname(f))) == [os.path.basename(f)]
+    assert packing.make(p) == f and len(calls) == 1        # a good cache is used as it is
+
+
+def test_packer_temp_folders_of_killed_packers_are_removed_and_the_child_dies_with_its_parent(tmp_path):
+    from shpbkit import packing
+    dead = tmp_path / "shpb-pack-999999999-abc"
+    dead.mkdir()
+    (dead / "spec.json").write_text("{}")
+    mine = tmp_path / f"shpb-pack-{os.getpid()}-abc"
+    mine.mkdir()
+    assert packing.clean_stale_tmp(str(tmp_path)) == [dead.name] and mine.exists()
+    sleeper = tmp_path / "sleep.py"
+    sleeper.write_text("import os, sys, time\nopen(sys.argv[0] + '.pid', 'w').write(str(os.getpid()))\n"
+                       "time.sleep(120)\n")
+    code = ("import sys; from shpbkit import packing; packing.SCRIPT = sys.argv[1]\n"
+            "from shpbkit.params import parse_assignments\n"
+            "packing.make(parse_assignments(['specimen=packing', 'specimen_resolution=49']))\n")
+    env = dict(os.environ, SHPB_PACKINGS=str(tmp_path / "pk"), TMPDIR=str(tmp_path),
+               PYTHONPATH=os.path.dirname(SHPB))
+    parent = subprocess.Popen([sys.executable, "-c", code, str(sleeper)], env=env, cwd=os.path.dirname(SHPB))
+    pidfile = str(sleeper) + ".pid"
+    for _ in range(300):
+        if os.path.exists(pidfile) and open(pidfile).read():
+            break
+        time.sleep(0.1)
+    child = int(open(pidfile).read())
+    parent.kill()
+    parent.wait()
+    for _ in range(50):
+        try:
+            state = open(f"/proc/{child}/status").read().split("State:")[1].split()[0]
+        except OSError:
+            state = "gone"
+        if state in ("gone", "Z"):
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, 9)
+        pytest.fail("pack.py outlived the process that started it")
+
+
+# ------------------------------------------------------------------------------------------------
+# item 10: work bounded before it runs
+# ------------------------------------------------------------------------------------------------
+def test_work_the_postprocessor_cannot_read_back_is_refused_before_running(tmp_path, monkeypatch):
+    from shpbkit.model import check_work
+    from shpbkit.params import parse_assignments
+    one_line(shpb_in_time("run", "--set", "duration=1", "--out", tmp_path / "r.h5"), "duration", "not allowed",
+             "4194304")
+    table = tmp_path / "t.table"
+    table.write_text("description duration\nlong 1\n")
+    one_line(shpb_in_time("sweep", table, "--out", tmp_path / "sw"), "t.table:2", "duration")
+    assert not (tmp_path / "sw").exists() and not (tmp_path / "r.h5").exists()
+    note = check_work(parse_assignments(["bar_elements=2000"]))
+    assert note and "large run" in note and "steps" in note
+    assert check_work(parse_assignments([])) is None
+    from postprocess.lab import tables
+    from postprocess.lab.common import LabRecordError
+    monkeypatch.setattr(tables, "MAX_ROWS", 100)
+    with pytest.raises(LabRecordError, match="limit 'rows'"):
+        tables.read_table(lab_csv(tmp_path / "lab.csv", n=500))
+
+
+# ------------------------------------------------------------------------------------------------
+# items 11, 12, 15, 17: duplicate options, --seeds with --set seed, tracebacks, calibrate's writer
+# ------------------------------------------------------------------------------------------------
+def test_an_engine_option_given_twice_is_refused(tmp_path):
+    r = shpb_in_time("run", "--engine-option", "mpi_ranks=1", "--engine-option", "mpi_ranks=2", "--out",
+                     tmp_path / "r.h5")
+    one_line(r, "mpi_ranks", "given twice", "not allowed")
+    table = tmp_path / "t.table"
+    table.write_text("description v0\na 5\n")
+    one_line(shpb_in_time("sweep", table, "--out", tmp_path / "sw", "--engine-option", "mpi_ranks=1",
+                          "--engine-option", "mpi_ranks=1"), "given twice")
+
+
+def test_seeds_with_a_set_seed_is_refused(tmp_path):
+    one_line(shpb_in_time("run", "--seeds", "2", "--set", "seed=5", "--out", tmp_path / "r.h5"), "seed=5",
+             "--seeds 2", "not allowed")
+    table = tmp_path / "t.table"
+    table.write_text("description v0\na 5\n")
+    one_line(shpb_in_time("sweep", table, "--out", tmp_path / "sw", "--seeds", "2", "--set", "seed=5"), "seed=5")
+    assert os.listdir(tmp_path) == ["t.table"]
+
+
+def test_former_tracebacks_are_one_line(tmp_path, chain):
+    deep = "[" * 100000 + "]" * 100000
+    sw = tmp_path / "sw"
+    sw.mkdir()
+    (sw / "sweep.json").write_text('{"runs": ' + deep + "}")
+    one_line(shpb_in_time("report", sw, "--out", tmp_path / "rep"), "sweep.json")
+    one_line(shpb_in_time("summary", "--window", "1e-300", chain), "--window 1e-300", "not allowed")
+    one_line(shpb_in_time("bench", "--repeat", "0"), "--repeat 0", "not allowed")
+    one_line(shpb_in_time("run", "--set", "bar_mass=1e-300", "--out", tmp_path / "r.h5"), "bar_mass")
+    from shpbkit.params import DEFAULTS
+    from shpbkit.sweep import finished
+    p = copy_of(chain, tmp_path / "deep.h5")
+    with h5py.File(p, "a") as f:
+        f.attrs["engine_options"] = deep
+    assert "not a valid result file" in finished(p, DEFAULTS, "yade")
+    with h5py.File(p, "a") as f:
+        f.attrs["params"] = '{"v0": ' + deep + "}"
+    one_line(shpb_in_time("summary", p), "nested too deeply")
+
+
+def test_calibrate_writes_ordinary_files_fsynced_and_leaves_no_temp_file(tmp_path, monkeypatch):
+    import errno
+    from shpbkit import calibrate
+    f = tmp_path / "calibration.json"
+    f.write_text("old\n")
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd) or real(fd))
+    calibrate.write_atomic(str(f), "new\n")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert f.read_text() == "new\n" and stat.S_IMODE(os.stat(f).st_mode) == 0o666 & ~umask and synced
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError):
+        calibrate.write_atomic(str(f), "newer\n")
+    assert f.read_text() == "new\n" and os.listdir(tmp_path) == ["calibration.json"]
