@@ -89,6 +89,7 @@ class Run:
     started: float = 0.0
     rows: List = field(default_factory=list)   # (line, description) of duplicate rows sharing this run
     calibration: Dict = field(default_factory=dict)   # c_K, c_S of the current calibration table
+    note: str = ""                   # the cost of a large run (shpbkit.model.check_work), said before it runs
 
 
 def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, options=None) -> Optional[str]:
@@ -119,7 +120,7 @@ def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, op
             eopts = json.loads(_s(f.attrs["engine_options"])) if "engine_options" in f.attrs else None
             if sha is not None and sha != data_checksum(f):
                 return "its data do not match the checksum stored when it was written (edited or damaged)"
-    except (SchemaError, OSError, ValueError, KeyError, TypeError) as e:
+    except (SchemaError, OSError, ValueError, KeyError, TypeError, RecursionError) as e:
         return f"not a valid result file ({e})"
     if sha is None:
         return "it has no data checksum (data_sha256: written by an older kit)"
@@ -146,6 +147,97 @@ def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, op
             if v is None or not abs(float(v) - float(want[k])) <= 1e-12 * abs(float(want[k])):
                 return f"made with lattice calibration {k} = {v}, the current calibration gives {want[k]}"
     return None
+
+
+def current_trust(engine: str) -> Dict:
+    """What resume trusts of this kit (:func:`finished`'s ``trust``, calibration aside)."""
+    from .engines import kit_version
+    from .fingerprint import physics_sha256
+    return {"kit_version": kit_version(), "physics_sha256": physics_sha256(),
+            "engine_version": installed_engine_version(engine)}
+
+
+_KEY_NAME = re.compile(r"^[0-9a-f]{16}\.h5$")
+
+
+def result_problem(path: str, trust: bool = True, _calib: Optional[Dict] = None) -> Optional[str]:
+    """None when ``path`` (a file in a sweep's runs/) is a run that a resume would trust, else why
+    not: its name is KEY.h5 with KEY the key of the parameters, engine and engine options stored in
+    it (so a renamed, a rejected or a copied file is not counted), it is a simulation of this kit's
+    parameters, and :func:`finished` accepts it: schema, data checksum, and, with ``trust``, this
+    kit's model sources, engine version and calibration."""
+    from .errors import ParameterError
+    from .params import parse_params
+    name = os.path.basename(path)
+    if not _KEY_NAME.match(name):
+        return "its name is not KEY.h5 of a finished run (a rejected, renamed or copied file)"
+    from postprocess.schema import SchemaError, validate
+    try:
+        validate(path)
+        import h5py
+        with h5py.File(path, "r") as f:
+            source = _s(f.attrs["source"])
+            stored = json.loads(_s(f.attrs["params"]))
+            engine = _s(f.attrs["engine"])
+            eopts = json.loads(_s(f.attrs["engine_options"])) if "engine_options" in f.attrs else None
+    except (SchemaError, OSError, ValueError, KeyError, TypeError, RecursionError) as e:
+        return f"not a valid result file ({e})"
+    if source != "simulation":
+        return f"a {source!r} record, not a run"
+    from .engines import ENGINES, EngineOptions
+    if engine not in ENGINES:
+        return f"made by engine {engine!r}, not one of {', '.join(ENGINES)}"
+    try:
+        p = parse_params(stored)
+        options = EngineOptions.from_dict(eopts) if isinstance(eopts, dict) else None
+    except (ParameterError, TypeError, ValueError) as e:
+        return f"its stored parameters or engine options are not this kit's ({e})"
+    if run_key(p, engine, options) + ".h5" != name:
+        return "its name is not the key of the parameters stored in it (renamed or edited)"
+    t = None
+    if trust:
+        t = dict(current_trust(engine))
+        ck = p.replace(seed=1).to_json()
+        cache = _calib if _calib is not None else {}
+        if ck not in cache:
+            from .model import build_model
+            try:
+                cache[ck] = dict(build_model(p).calibration)
+            except KitError as e:
+                cache[ck] = f"no current calibration for it ({e})"
+        if isinstance(cache[ck], str):
+            return cache[ck]
+        t["calibration"] = cache[ck]
+    return finished(path, p, engine, t, options)
+
+
+def usable_results(folder: str, trust: bool = True, stream=None) -> List[str]:
+    """The result files in ``folder``/runs that :func:`result_problem` accepts; each other .h5 file
+    there is named on ``stream`` (default stderr) with why it is not counted."""
+    import glob
+    stream = stream or sys.stderr
+    good, calib = [], {}
+    for f in sorted(glob.glob(os.path.join(glob.escape(folder), RUNS, "*.h5"))):
+        why = result_problem(f, trust, calib)
+        if why is None:
+            good.append(f)
+        else:
+            stream.write(f"[collect] {f}: not counted: {why}\n")
+    return good
+
+
+def reusable(path: str, p: Params, engine: str, options=None, on_line=None) -> bool:
+    """True if ``path`` is a finished result of exactly these parameters, engine and options that a
+    resume would trust (``./shpb crosscheck --reuse``); else says why on ``on_line`` (a file made
+    with other parameters is run again, never reported as these)."""
+    if not os.path.exists(path):
+        return False
+    from .model import build_model
+    trust = dict(current_trust(engine), calibration=dict(build_model(p).calibration))
+    why = finished(path, p, engine, trust, options)
+    if why is not None and on_line:
+        on_line(f"{path} runs again: {why}")
+    return why is None
 
 
 _ENGINE_VERSION: Dict[str, Optional[str]] = {}
@@ -196,6 +288,8 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
     from .table import read_table
     from .errors import ParameterError
     if not os.path.isfile(table):
+        from postprocess.schema import check_input
+        check_input(table, "table", error=SweepError)    # a FIFO or a device: one line, never opened
         raise SweepError(f"table {table!r}: no such file")
     try:
         jobs = read_table(table)
@@ -224,9 +318,9 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
                 # what the engine cannot do is refused before anything runs
                 get_engine(engine).check(p, DEFAULT_OPTIONS if options is None else options)
                 m = build_model(p)
-                if p.dt > 0:               # a fixed step is checked against the critical one (0.2 s: only then)
-                    from .model import time_step
-                    time_step(m)
+                from .model import check_work
+                # dt against the critical step; a run whose result could not be read back is refused
+                note = check_work(p, m)
             except KitError as e:
                 raise SweepError(f"{table}:{j.line} ({j.description}): {e}") from None
             k = run_key(p, engine, options)
@@ -234,7 +328,7 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
                 runs[k].rows.append((j.line, j.description))
                 continue
             r = Run(j.line, j.description, dict(j.values), p, k, os.path.join(out, RUNS, k + ".h5"),
-                    calibration=dict(m.calibration))
+                    calibration=dict(m.calibration), note=note or "")
             r.rows.append((j.line, j.description))
             runs[k] = r
             order.append(r)
@@ -356,6 +450,41 @@ def clean_stale(out: str) -> List[str]:
     return gone
 
 
+def check_targets(out: str, runs: Sequence[Run]) -> None:
+    """Every file a sweep may write (or rename onto) that exists must be a regular file: one line
+    (SweepError) naming it otherwise, before anything runs."""
+    from postprocess.schema import PostprocessError, check_target
+    names = [os.path.join(out, n) for n in ("sweep.csv", "sweep.json")]
+    for r in runs:
+        stem = os.path.join(out, RUNS, r.key)
+        names += [r.result, stem + ".log", stem + ".failed.log", stem + ".rejected.h5"]
+    try:
+        for n in names:
+            check_target(n)
+    except PostprocessError as e:
+        raise SweepError(f"--out {out}: {e}") from None
+
+
+def open_lock(path: str):
+    """The sweep folder's lock file, opened without following a link and without blocking (a FIFO
+    there would hang an ordinary open); anything but a regular file is refused."""
+    import stat as _stat
+    from postprocess.schema import file_kind
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o666)
+    except OSError as e:
+        if e.errno in (40, 6):          # ELOOP (a link), ENXIO (a FIFO nobody reads)
+            raise SweepError(f"{path}: is a link or a FIFO, not allowed: expected the sweep's own lock file "
+                             f"(remove it)") from None
+        raise
+    st = os.fstat(fd)
+    if not _stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise SweepError(f"{path}: is {file_kind(st.st_mode)}, not allowed: expected the sweep's own lock file "
+                         f"(remove it)")
+    return os.fdopen(fd, "w")
+
+
 def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade", base: Optional[Params] = None,
           quiet: bool = False, figures: bool = True, stream=None, force: bool = False,
           seeds: Optional[int] = None, options=None, scheduler: Optional[str] = None) -> Dict:
@@ -375,11 +504,12 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
     out = os.path.abspath(out)
     runs = plan(table, out, engine, base, seeds, options)   # everything validated before anything is written
     stream = stream or sys.stderr
+    check_targets(out, runs)     # nothing of the sweep's may replace a device node, a FIFO or a folder
     executor = make_executor(scheduler, jobs)   # a Dask cluster is connected to (and checked) before writing
     jobs = executor.lanes
     try:
         os.makedirs(os.path.join(out, RUNS), exist_ok=True)
-        lockf = open(os.path.join(out, ".sweep.lock"), "w")
+        lockf = open_lock(os.path.join(out, ".sweep.lock"))
     except BaseException:
         executor.close()
         raise
@@ -411,6 +541,9 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                              f"{why}\n")
         prog = Progress(runs, jobs, stream, quiet)
         todo = [r for r in runs if r.status == "pending"]
+        for r in todo:
+            if r.note:
+                stream.write(f"[sweep] line {r.line} ({r.description}): {r.note}\n")
         nskip = len(runs) - len(todo)
         stream.write(f"[sweep] {os.path.basename(table)}: {len(runs)} runs on {engine}, {nskip} finished before "
                      f"(skipped), {len(todo)} to run, {executor.describe()} -> {out}\n")
@@ -457,7 +590,8 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                            f"        log: {r.log}")
                 return
             r.log = os.path.join(out, RUNS, r.key + ".log")
-            os.replace(running_log(r), r.log)
+            if os.path.exists(running_log(r)):
+                os.replace(running_log(r), r.log)
             r.status, r.progress = "ran", 1.0
             if not quiet:
                 prog.event(f"[sweep] done line {r.line} ({r.description}) in {r.wall:.1f} s")
@@ -471,7 +605,8 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                 old[s] = signal.signal(s, on_signal)
         from .executors import Hooks
         hooks = Hooks(engine=engine, options=options, log=running_log, snapshot=lambda r: _identity(r.result),
-                      begin=begin, on_line=on_line, end=end, tick=prog.show, stop=stop)
+                      begin=begin, on_line=on_line, end=end, tick=prog.show, stop=stop,
+                      done_on_disk=lambda r: finished(r.result, r.params, engine, options=options) is None)
         try:
             executor.run(todo, hooks)
         except _Stop as e:
@@ -592,6 +727,8 @@ def bench_table1(jobs: Optional[int] = None, table: str = TABLE1, out: Optional[
 # ------------------------------------------------------------------------------------------------
 def cmd_sweep(args) -> int:
     from .engines import parse_options
+    from .params import refuse_seed_with_seeds
+    refuse_seed_with_seeds(args.set, args.seeds)
     base = parse_assignments(args.set) if args.set else None
     options = parse_options(args.engine_option) if args.engine_option else None
     try:
