@@ -18,8 +18,11 @@ Trend classes (:func:`trend`): ``increasing`` / ``decreasing`` (every step up / 
 ``non-increasing (...)``, ``mixed (k of m steps up, j down)``, ``n/a`` (fewer than two values).
 :func:`trend_word` gives the class without its parenthesis.
 
-Verdicts: ``yes`` (the sweep shows the finding), ``partly``, ``no``, and for η against v0 the
-qualified ``formally only`` (η falls, but by less than a tenth of itself).
+Verdicts are ``yes`` (the numbers show the finding), ``partly: <what holds>`` or ``no: <why>``,
+nothing else (:func:`word` reads the first word).  Trends are judged step by step, each step
+against its own standard errors (:func:`steps`); a crushing finding (E_kr, η) is judged on the
+points where the specimen crushes (:func:`crushes`: broken fraction >= 2 % of the bonds) and states
+that regime (:func:`judge_trend`).
 """
 from __future__ import annotations
 
@@ -88,15 +91,16 @@ def _pairs(x, y, se):
 def steps(x: Sequence[float], y: Sequence[Number], se: Optional[Sequence[Number]] = None,
           rel: float = TREND_REL, z: float = TREND_Z) -> List[int]:
     """+1, -1 or 0 for each step between neighbours of the series sorted by x (``None`` values
-    dropped): a step counts when it exceeds ``rel`` times the largest |y| and ``z`` combined
-    standard errors."""
+    dropped).  Each step is judged on its own: it counts when it exceeds ``z`` combined standard
+    errors of its two ends, sqrt(se1^2 + se2^2), and ``rel`` times the larger of its two |y| (the
+    floor for runs without a standard error: bitwise-equal intact runs are equal, a 0.25 mJ -> 1 mJ
+    step is a step however large the series' last value is)."""
     pts = _pairs(x, y, se)
     if len(pts) < 2:
         return []
-    tol = rel * max(abs(p[1]) for p in pts)
     out = []
     for (_, y1, s1), (_, y2, s2) in zip(pts, pts[1:]):
-        t = max(tol, z * math.sqrt((s1 or 0.0) ** 2 + (s2 or 0.0) ** 2))
+        t = max(rel * max(abs(y1), abs(y2)), z * math.sqrt((s1 or 0.0) ** 2 + (s2 or 0.0) ** 2))
         d = y2 - y1
         out.append(1 if d > t else -1 if d < -t else 0)
     return out
@@ -127,10 +131,30 @@ def trend_word(t: str) -> str:
     return t.split(" (", 1)[0]
 
 
+VERDICT_WORDS = ("yes", "partly", "no")
+
+
+def word(verdict: str) -> str:
+    """'yes', 'partly' or 'no': the first word of a verdict (markdown emphasis and punctuation dropped)."""
+    w = verdict.strip().lstrip("*").split(None, 1)[0].rstrip("*:,;—") if verdict and verdict.strip() else ""
+    if w not in VERDICT_WORDS:
+        raise ValueError(f"verdict {verdict!r} does not start with yes, partly or no")
+    return w
+
+
+def _has_down(t: str) -> bool:
+    return trend_word(t) in ("decreasing", "non-increasing", "mixed")
+
+
 def grows(t: str) -> str:
-    """Verdict on "y grows with x": yes (increasing), partly (non-decreasing), else no."""
+    """Verdict on "y grows with x" from a :func:`trend` class: yes (increasing), partly (some steps
+    up, none down: stated), else no (stated)."""
     w = trend_word(t)
-    return "yes" if w == "increasing" else "partly" if w == "non-decreasing" else "no"
+    if w == "increasing":
+        return "yes"
+    if w == "non-decreasing":
+        return f"partly: {t.split(' (', 1)[1].rstrip(')')}, none down"
+    return f"no: {t}"
 
 
 def rel_change(y: Sequence[Number]) -> Optional[float]:
@@ -148,39 +172,173 @@ def spread(y: Sequence[Number]) -> Optional[float]:
 
 
 def falls_verdict(t: str, change: Optional[float], minimum: float = ETA_FALL_MIN) -> str:
-    """Verdict on "y is higher at lower x": yes when it decreases by at least ``minimum`` of itself,
-    ``formally only`` when it decreases by less, no otherwise."""
-    if trend_word(t) != "decreasing":
-        return "no"
-    return "yes" if change is not None and change >= minimum else "formally only"
+    """Verdict on "y is higher at lower x" from a trend class: yes when it decreases at every step by
+    at least ``minimum`` of itself overall, partly (stated) when it decreases by less or only at some
+    steps with none up, no otherwise."""
+    w = trend_word(t)
+    if w == "decreasing":
+        if change is not None and change >= minimum:
+            return "yes"
+        return (f"partly: falls at every step, but by only {100 * (change or 0.0):.2g} % of itself over the "
+                f"range (less than {100 * minimum:g} %)")
+    if w == "non-increasing":
+        return f"partly: {t.split(' (', 1)[1].rstrip(')')}, none up"
+    return f"no: {t}"
 
 
-def both_grow(t1: str, t2: str) -> str:
-    """Verdict on "P1 and P2 grow": yes if both increase, partly if one does, else no."""
+def both_grow(t1: str, t2: str, names=("P1", "P2")) -> str:
+    """Verdict on "P1 and P2 grow": yes if both increase at every step; partly if neither has a step
+    down and at least one has a step up (stated); no if either falls anywhere (stated: an inverted
+    trend of one of them is no half-success)."""
     w = (trend_word(t1), trend_word(t2))
-    return "yes" if w == ("increasing", "increasing") else "partly" if "increasing" in w else "no"
+    if w == ("increasing", "increasing"):
+        return "yes"
+    down = [n for n, t in zip(names, (t1, t2)) if _has_down(t)]
+    if down:
+        return "no: " + "; ".join(f"{n} {t}" for n, t in zip(names, (t1, t2)) if n in down)
+    if any(x in ("increasing", "non-decreasing") for x in w):
+        return "partly: " + "; ".join(f"{n} {t}" for n, t in zip(names, (t1, t2)))
+    return f"no: {names[0]} {t1}; {names[1]} {t2}"
 
 
 def little_change(s: Optional[float], limit: float = ETA_SPREAD_MAX) -> str:
     """Verdict on "changes y little": yes if the spread is known and below ``limit``."""
-    return "yes" if s is not None and s < limit else "no"
+    if s is None:
+        return "no: the spread is not known"
+    return "yes" if s < limit else f"no: spread {s:.3g} (little: below {limit:g})"
 
 
 def pulse_verdict(ratio_eps: Optional[float], ratio_t: Optional[float], tol: float = PULSE_TOLERANCE) -> str:
     """Verdict on "the pulses look like a Hopkinson bar's": yes if the plateau and the duration are
-    both within ``tol`` of their closed forms, else partly."""
-    ok = all(r is not None and abs(r - 1.0) < tol for r in (ratio_eps, ratio_t))
-    return "yes" if ok else "partly"
+    both within ``tol`` of their closed forms, else partly (stating which holds)."""
+    ok = [r is not None and abs(r - 1.0) < tol for r in (ratio_eps, ratio_t)]
+    if all(ok):
+        return "yes"
+    held = [n for n, o in zip(("plateau", "duration"), ok) if o]
+    return (f"partly: {' and '.join(held) if held else 'neither plateau nor duration'} within "
+            f"{100 * tol:g} % of the closed form; the pulses are square bar pulses")
 
 
 def edges_first_verdict(corr: Sequence[Number]) -> Tuple[str, int, int]:
-    """Verdict on "fracture runs from the edges inwards" from each fracturing run's Spearman
-    correlation of failure time with distance from the centre (negative = edges first):
-    (verdict, runs with a negative correlation, runs with a correlation)."""
+    """Verdict on "fracture runs from the edges inwards" from each fracturing run's edges-first
+    correlation (postprocess.metrics; negative = edges first): (verdict, runs with a negative
+    correlation, runs with a correlation)."""
     c = [v for v in corr if v is not None]
     inwards = sum(v < 0 for v in c)
-    verdict = "yes" if c and inwards == len(c) else "partly" if inwards else "no"
+    verdict = "yes" if c and inwards == len(c) else \
+        f"partly: {inwards} of {len(c)} runs break edges first" if inwards else "no"
     return verdict, inwards, len(c)
+
+
+def _xs(x: float, scale: float) -> str:
+    return f"{x * scale:g}"
+
+
+def judge_trend(x: Sequence[float], y: Sequence[Number], se: Optional[Sequence[Number]] = None,
+                direction: int = 1, crushes: Optional[Sequence[Optional[bool]]] = None,
+                bimodal: Optional[Sequence[bool]] = None, xname: str = "x", xscale: float = 1.0,
+                xunit: str = "", what: str = "y", z: float = TREND_Z) -> Dict[str, str]:
+    """The verdict on "``what`` rises (``direction`` +1) / falls (-1) with x", judged step by step
+    against each step's own standard errors (:func:`steps`).
+
+    ``crushes``: per point, whether the specimen crushes (:func:`crushes`); when given, the finding
+    is a crushing finding and only the crushing points are judged (an intact specimen's energy is
+    elastic, kinetic and face friction, not crushing); the verdict then states the regime it holds
+    in.  ``bimodal``: per point, the ensemble splits into two outcomes (its y is None): such points
+    are left out and the verdict is at most 'partly', saying so.
+
+    Returns {'verdict', 'word', 'all' (the trend over every point), 'judged' (the trend over the
+    judged points), 'regime' (where it holds, or '')}."""
+    n = len(x)
+    crushes = list(crushes) if crushes is not None else None
+    bim = list(bimodal) if bimodal is not None else [False] * n
+    se = list(se) if se is not None else [None] * n
+    up, down = ("rises", "falls") if direction > 0 else ("falls", "rises")
+    unit = f" {xunit}" if xunit else ""
+    full = trend(x, y, se, z=z)
+
+    def rng(xs):
+        xs = sorted(xs)
+        return f"{xname} = {_xs(xs[0], xscale)}–{_xs(xs[-1], xscale)}{unit}" if len(xs) > 1 else \
+            f"{xname} = {_xs(xs[0], xscale)}{unit}"
+    idx = list(range(n))
+    notes = []
+    if crushes is not None:
+        intact = [i for i in idx if crushes[i] is False]
+        idx = [i for i in idx if crushes[i]]
+        if intact:
+            notes.append(f"intact at {xname} = {', '.join(_xs(x[i], xscale) for i in sorted(intact, key=lambda i: x[i]))}"
+                         f"{unit} (not judged: no crushing)")
+        if not idx:
+            return {"verdict": f"no: the specimen stays intact at every {xname}; an intact specimen's {what} is no "
+                               f"crushing finding", "word": "no", "all": full, "judged": "n/a", "regime": ""}
+    bi = [i for i in idx if bim[i] or y[i] is None]
+    idx = [i for i in idx if i not in bi]
+    if bi:
+        notes.append(f"{', '.join(_xs(x[i], xscale) for i in bi)}{unit}: bimodal or unknown, not judged")
+    idx.sort(key=lambda i: x[i])
+    if len(idx) < 2:
+        where = rng([x[i] for i in idx]) if idx else "no value"
+        return {"verdict": f"no: only one value to judge ({where}{'; ' + '; '.join(notes) if notes else ''})",
+                "word": "no", "all": full, "judged": "n/a", "regime": ""}
+    xs, ys, ss = [x[i] for i in idx], [y[i] for i in idx], [se[i] for i in idx]
+    d = [direction * v for v in steps(xs, ys, ss, z=z)]
+    judged = trend(xs, ys, ss, z=z)
+    tail = ("; " + "; ".join(notes)) if notes else ""
+    regime = ""
+    if all(v == 1 for v in d):
+        restricted = crushes is not None and len(idx) < n
+        regime = rng(xs) if restricted or bi else ""
+        if bi:
+            verdict = f"partly: {what} {up} at every step over {rng(xs)} (each step > {z:g} SE){tail}"
+            w = "partly"
+        elif restricted:
+            verdict = f"yes where the specimen crushes ({rng(xs)}): {what} {up} at every step (each > {z:g} SE){tail}"
+            w = "yes"
+        else:
+            verdict, w = "yes", "yes"
+    elif -1 not in d and 1 in d:
+        verdict = (f"partly: {d.count(1)} of {len(d)} steps {'up' if direction > 0 else 'down'} "
+                   f"(> {z:g} SE), the others within the noise, none the other way ({rng(xs)}){tail}")
+        w = "partly"
+    else:
+        # the longest stretch of consecutive steps the finding's way
+        best, cur, start, bstart = 0, 0, 0, 0
+        for k, v in enumerate(d):
+            if v == 1:
+                if cur == 0:
+                    start = k
+                cur += 1
+                if cur > best:
+                    best, bstart = cur, start
+            else:
+                cur = 0
+        if best and (best >= 2 or 2 * best >= len(d)) and best * 2 >= d.count(-1):
+            a, b = xs[bstart], xs[bstart + best]
+            others = [k for k in range(len(d)) if not bstart <= k < bstart + best and d[k] == -1]
+            against = ", ".join(f"{_xs(xs[k], xscale)} → {_xs(xs[k + 1], xscale)}" for k in others)
+            regime = f"{xname} = {_xs(a, xscale)}–{_xs(b, xscale)}{unit}"
+            verdict = (f"partly: {what} {up} at every step over {regime} (each > {z:g} SE) but {down} over "
+                       f"{xname} = {against}{unit}{tail}")
+            w = "partly"
+        else:
+            verdict, w = f"no: {judged}{tail}", "no"
+    return {"verdict": verdict, "word": w, "all": full, "judged": judged, "regime": regime}
+
+
+def crushes(broken_fraction: Number, bimodal: bool = False, shares: Optional[Mapping] = None) -> Optional[bool]:
+    """Whether a run or an ensemble crushes: its (mean) broken fraction is at least
+    postprocess.metrics.CRUSH_BELOW (2 % of the bonds, the regime classifier's 'intact' line).  A
+    bimodal ensemble crushes when most of its runs are not intact (``shares``: the regime shares);
+    None when unknown."""
+    from .metrics import CRUSH_BELOW
+    if bimodal:
+        if shares:
+            return (1.0 - float(shares.get("intact", 0.0))) > 0.5
+        return None
+    if broken_fraction is None:
+        return None
+    return broken_fraction >= CRUSH_BELOW
 
 
 # ------------------------------------------------------------------------------------------------
@@ -249,53 +407,79 @@ def findings(doc: Mapping) -> List[Dict]:
             f"(compressive)", _base_fracture_verdict(base))
     frac = [r for r in runs if r.get("broken_total")]
     if frac:
-        corr = [r for r in frac if r.get("failure_edge_time_corr") is not None]
-        verdict, inwards, n = edges_first_verdict([r["failure_edge_time_corr"] for r in corr])
-        txt = "; ".join(f"{r['description']}: {int(r['broken_total'])} broken, ρ = {_g(r['failure_edge_time_corr'])}, "
-                        f"edge distance {_g(r.get('failure_edge_distance_first'))} → "
+        from .metrics import EDGES_FIRST, METRICS
+        corr = [r for r in frac if r.get(EDGES_FIRST) is not None]
+        verdict, inwards, n = edges_first_verdict([r[EDGES_FIRST] for r in corr])
+        txt = "; ".join(f"{r['description']}: {int(r['broken_total'])} broken, ρ = {_g(r[EDGES_FIRST])}, "
+                        f"edge closeness {_g(r.get('failure_edge_distance_first'))} → "
                         f"{_g(r.get('failure_edge_distance_last'))}" for r in corr) or \
             ", ".join(f"{r['description']}: {r['broken_total']} broken" for r in frac)
         add("Fracture runs from the specimen edges towards its centre, localised on lines of velocity "
             "discontinuity (Fig. 5c, d)",
-            f"runs that fracture: {len(frac)} of {len(runs)} — {txt}. ρ: Spearman correlation of failure time "
-            f"with distance from the centre (0 centre, 1 edge); negative = edges first",
+            f"runs that fracture: {len(frac)} of {len(runs)} — {txt}. ρ ({EDGES_FIRST}): "
+            f"{METRICS[EDGES_FIRST].meaning}",
             f"{verdict} ({inwards} of {n} fracturing runs with ≥ 3 failures break edges first); the "
-            f"velocity-discontinuity lines are not measured by the kit")
+            f"velocity-discontinuity lines are judged on the reproduction page (jump_ratio)")
     else:
-        add("Fracture runs from the specimen edges towards its centre", "no run fractures", "no (cannot be judged)")
+        add("Fracture runs from the specimen edges towards its centre", "no run fractures",
+            "no: no run fractures, nothing to judge")
+
+    def crush_of(r):
+        bf = r.get("broken_fraction")
+        if bf is None and r.get("bonds"):
+            bf = (r.get("broken_total") or 0) / r["bonds"]
+        return crushes(bf)
+
+    def judged(s, key, k, direction, what, scale, unit, crush=True):
+        x = [r[key] for r in s]
+        y, se = column(s, k)
+        return judge_trend(x, y, se, direction, [crush_of(r) for r in s] if crush else None,
+                           xname=key.replace("sigma_r", "σ_r"), xscale=scale, xunit=unit, what=what)
     if "v0" in keys:
         s = series_rows(runs, "v0", keys, ref)
         v = [r["v0"] for r in s]
         (E, Ese), (eta, etase) = column(s, "E_kr"), column(s, "eta")
-        tE, teta = trend(v, E, Ese), trend(v, eta, etase)
+        jE = judged(s, "v0", "E_kr", 1, "E_kr", 1.0, "m/s")
         add("E_kr grows with v0 (Fig. 6a)",
-            f"v0 = {', '.join(f'{x:g}' for x in v)} m/s: E_kr = {', '.join(_g(x) for x in E)} J ({tE})", grows(tE))
-        rc = rel_change(eta)
-        fv = falls_verdict(teta, rc)
-        if fv == "formally only":
-            fv = (f"formally only: η falls by {_g(rc * 100 if rc is not None else None, 1, 2)} % of itself over "
-                  f"the whole range — practically constant (an intact, linear-elastic specimen: E_kr ∝ v0²)")
+            f"v0 = {', '.join(f'{x:g}' for x in v)} m/s: E_kr = {', '.join(_g(x) for x in E)} J (all runs: "
+            f"{jE['all']})", jE["verdict"])
+        jeta = judged(s, "v0", "eta", -1, "η", 1.0, "m/s")
+        verdict = jeta["verdict"]
+        if jeta["word"] == "yes":   # a fall by less than ETA_FALL_MIN of itself is only partly the paper's claim
+            cr = [r for r in s if crush_of(r)]
+            rc = rel_change([r.get("eta") for r in cr])
+            if rc is not None and rc < ETA_FALL_MIN:
+                verdict = f"partly: η falls at every step but by only {100 * rc:.2g} % of itself ({verdict})"
         add("η is higher at lower velocities (Fig. 6a)",
-            f"η = {', '.join(_g(x, 100, 4) for x in eta)} % ({teta})", fv)
+            f"η = {', '.join(_g(x, 100, 4) for x in eta)} % (all runs: {jeta['all']})", verdict)
         (P1, P1se), (P2, P2se) = column(s, "P1_max"), column(s, "P2_max")
         t1, t2 = trend(v, P1, P1se), trend(v, P2, P2se)
         add("P1 and P2 grow with v0 (Fig. 7)",
             f"P1_max = {', '.join(_g(x, 1e-3) for x in P1)} kN ({t1}); P2_max = "
             f"{', '.join(_g(x, 1e-3) for x in P2)} kN ({t2})", both_grow(t1, t2))
+        if any(r.get("strain_at_sigma_max") is not None for r in s):
+            jd = judged(s, "v0", "strain_at_sigma_max", 1, "the strain at σ_max", 1.0, "m/s", crush=False)
+            add("The specimen's deformation grows with the limit strengths it reaches (Fig. 7; here as v0 "
+                "raises σ_max)",
+                f"strain at σ_max = {', '.join(_g(r.get('strain_at_sigma_max'), 1, 3) for r in s)} for σ_max = "
+                f"{', '.join(_g(r.get('sigma_max'), 1e-6) for r in s)} MPa", jd["verdict"])
     if "sigma_r" in keys:
         s = series_rows(runs, "sigma_r", keys, ref)
         sr = [r["sigma_r"] for r in s]
         (E, Ese), (eta, _) = column(s, "E_kr"), column(s, "eta")
-        fr = [f"{r['sigma_r'] / 1e6:g}" for r in s if r.get("broken_total")]
-        tE = trend(sr, E, Ese)
-        sp = spread(eta)
-        why = (f"; only σ_r = {', '.join(fr)} MPa fractures, the intact runs give identical numbers (σ_r only "
-               f"sets the bonds' strength)") if fr and len(fr) < len(s) else ""
+        jE = judged(s, "sigma_r", "E_kr", 1, "E_kr", 1e-6, "MPa")
         add("A higher σ_r needs more crushing energy (Fig. 6b)",
-            f"σ_r = {', '.join(f'{x / 1e6:g}' for x in sr)} MPa: E_kr = {', '.join(_g(x) for x in E)} J ({tE}{why})",
-            grows(tE))
+            f"σ_r = {', '.join(f'{x / 1e6:g}' for x in sr)} MPa: E_kr = {', '.join(_g(x) for x in E)} J (all runs: "
+            f"{jE['all']})", jE["verdict"])
+        cr = [r for r in s if crush_of(r)]
+        sp = spread([r.get("eta") for r in cr])
         add("… but changes η little (Fig. 6b)",
-            f"η = {', '.join(_g(x, 100) for x in eta)} % (spread {_g(sp, 100)} percentage points)", little_change(sp))
+            f"η = {', '.join(_g(x, 100) for x in eta)} % (spread over the crushing runs {_g(sp, 100)} percentage "
+            f"points)", little_change(sp) if len(cr) >= 2 else "no: fewer than two runs crush")
+        if any(r.get("strain_at_sigma_max") is not None for r in s):
+            jd = judged(s, "sigma_r", "strain_at_sigma_max", 1, "the strain at σ_max", 1e-6, "MPa", crush=False)
+            add("The specimen's deformation grows with the limit strength σ_r (Fig. 7)",
+                f"strain at σ_max = {', '.join(_g(r.get('strain_at_sigma_max'), 1, 3) for r in s)}", jd["verdict"])
     return out
 
 

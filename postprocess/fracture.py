@@ -4,9 +4,10 @@ The paper says of its Fig. 5c: fracture runs "from the edges of the specimen tow
 localised on lines of velocity discontinuity".  :func:`pattern` turns that sentence into numbers
 computed from a result file's failure records and snapshots:
 
-* ``corr_time_centre`` - Spearman rank correlation between a failed bond's failure time and the
-  distance of its midpoint from the specimen's centre.  Negative: the outer bonds break first and
-  fracture runs inwards (the paper's "from the edges towards the centre").
+* ``corr_time_centre`` - the "edges first" metric of postprocess.metrics (the one registry): Spearman
+  rank correlation between a failed bond's failure time and its midpoint's edge closeness (max-norm
+  distance from the centre over the half-widths, 0 centre, 1 edge).  Negative: the outer bonds break
+  first and fracture runs inwards (the paper's "from the edges towards the centre").
 * ``corr_time_x`` - the same against the midpoint's x (distance from the incident face).  Near +1:
   one front sweeps from the incident face to the transmitter face.
 * ``velocity_jump`` - per failure, the magnitude of the relative velocity of the bond's two grains
@@ -26,14 +27,14 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from . import metrics as _M
+
 UNITS = {"broken_total": "1", "broken_fraction": "1", "t_first_failure": "s", "t_last_failure": "s",
          "failure_spread": "s", "corr_time_centre": "1", "corr_time_x": "1", "jump_ratio": "1", "regime": ""}
 DOC = {
     "broken_fraction": "failed bonds / bonds of the specimen at the end of the run",
-    "corr_time_centre": "Spearman correlation of failure time with the failed bond's distance from the specimen "
-                        "centre (negative: edges first, fracture runs inwards)",
-    "corr_time_x": "Spearman correlation of failure time with the failed bond's x (near +1: one front sweeps "
-                   "from the incident to the transmitter face)",
+    "corr_time_centre": _M.METRICS[_M.EDGES_FIRST].meaning,
+    "corr_time_x": _M.METRICS["corr_time_x"].meaning,
     "jump_ratio": "median over failures of |v2 - v1| across the failing bond, at its failure, divided by the "
                   "median over all bonds at that moment (above 1: failures sit on velocity discontinuities)",
     "failure_spread": "time from the first failure until 90 % of the failures have happened",
@@ -41,7 +42,7 @@ DOC = {
               "FRONT_SPREAD x the incident pulse duration 2 l0/c0 and corr_time_x > 0: one sweep as the wave "
               "passes); else faces (progressive)",
 }
-INTACT_BELOW = 0.02   # a run with fewer than 2 % of its bonds broken counts as intact
+INTACT_BELOW = _M.CRUSH_BELOW   # a run with fewer than 2 % of its bonds broken counts as intact
 # One sweep: 90 % of the failures within half a pulse duration of the first.  Measured on the regime map
 # (docs/reproduction.md): 25-40 us at sigma_r/v0 <= 0.1 MPa per m/s, 80-190 us from 0.2 up (pulse: 82 us).
 FRONT_SPREAD = 0.5
@@ -85,15 +86,10 @@ def pattern(result: Dict) -> Optional[Dict]:
                  "t_last_failure": None, "failure_spread": None, "corr_time_centre": None, "corr_time_x": None,
                  "jump_ratio": None, "velocity_jump": np.zeros(0)}
     if len(t):
-        pos = np.asarray(result["geometry/grain_initial_position"], float)
-        g1 = np.asarray(result["failures/grain1"], int)
-        g2 = np.asarray(result["failures/grain2"], int)
-        mid = 0.5 * (pos[g1] + pos[g2])
-        centre = 0.5 * (pos.min(0) + pos.max(0))
         out.update(t_first_failure=float(t.min()), t_last_failure=float(t.max()),
-                   failure_spread=float(np.percentile(t, 90) - t.min()),
-                   corr_time_centre=spearman(t, np.hypot(*(mid - centre).T)),
-                   corr_time_x=spearman(t, mid[:, 0]))
+                   failure_spread=_M.failure_spread(result),
+                   corr_time_centre=_M.METRICS[_M.EDGES_FIRST].function(result),
+                   corr_time_x=_M.METRICS["corr_time_x"].function(result))
         if "snapshots/grain_velocity" in result and "snapshots/time" in result:
             ts = np.asarray(result["snapshots/time"], float)
             ks = np.clip(np.searchsorted(ts, t - 1e-12 * max(1.0, abs(ts[-1]))), 0, len(ts) - 1)

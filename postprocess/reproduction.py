@@ -62,76 +62,143 @@ def _means(rows: Sequence[Mapping], keys: Sequence[str]) -> List[Dict]:
 
 def significance(mean: Optional[float], se: Optional[float], ref: float, side: str, z: float = Z) -> str:
     """'yes' if ``mean`` is beyond ``ref`` on ``side`` ('below'/'above') by at least z standard errors,
-    'partly' if only the mean is, 'no' otherwise (or when unknown)."""
+    'partly: ...' if only the mean is, 'no' otherwise (or when unknown)."""
     if mean is None:
-        return "no"
+        return "no: not measured"
     s = se or 0.0
     d = (ref - mean) if side == "below" else (mean - ref)
-    return "yes" if d > z * s and d > 0 else "partly" if d > 0 else "no"
+    if d > z * s and d > 0:
+        return "yes"
+    return f"partly: the mean is {side} {ref:g} by less than {z:g} SE" if d > 0 else "no"
 
 
 def crush_verdict(broken_fraction_mean: Optional[float], se: Optional[float]) -> str:
     """'yes' if the base case breaks at least INTACT_BELOW of its bonds (beyond z SE), else 'no'."""
-    return "yes" if significance(broken_fraction_mean, se, INTACT_BELOW, "above") == "yes" else "no"
+    if significance(broken_fraction_mean, se, INTACT_BELOW, "above") == "yes":
+        return "yes"
+    return f"no: fewer than {100 * INTACT_BELOW:g} % of the bonds break (beyond {Z:g} SE)"
+
+
+def _bimodal_text(row: Mapping, key: str, scale: float = 1.0, unit: str = "") -> str:
+    return " / ".join(f"{m['mean'] * scale:.3g}{unit} in {100 * m['share']:.0f} % of the seeds"
+                      for m in row.get(key + "_modes") or [])
+
+
+def crushes_row(r: Mapping) -> Optional[bool]:
+    """Whether an ensemble crushes (postprocess.findings.crushes on its mean broken fraction)."""
+    return FD.crushes(r.get("broken_fraction_mean"), bool(r.get("broken_fraction_bimodal")), r.get("regime_shares"))
+
+
+SERIES = {  # id -> (swept key, y key, direction, finding, crushing finding?)
+    "E_kr_v0": ("v0", "E_kr", 1, "E_kr grows with v0", True),
+    "eta_v0": ("v0", "eta", -1, "eta is higher at lower velocities", True),
+    "E_kr_sigma_r": ("sigma_r", "E_kr", 1, "a higher sigma_r needs more crushing energy", True),
+    "deformation_v0": ("v0", "strain_at_sigma_max", 1,
+                       "the deformation at the peak grows with the limit strength reached (Fig. 7, v0 raising "
+                       "sigma_max)", False),
+    "deformation_sigma_r": ("sigma_r", "strain_at_sigma_max", 1,
+                            "the deformation at the peak grows with the limit strength sigma_r (Fig. 7)", False),
+}
+KEYS = ("E_kr", "eta", "P1_max", "P2_max", "broken_fraction", "corr_time_centre", "jump_ratio",
+        "eps_i", "eps_i_expected", "t_i", "t_i_expected", "sigma_max", "strain_at_sigma_max")
 
 
 def verdicts(ens: Sequence[Mapping]) -> List[Dict]:
     """The paper's findings (docs/model.md section "What the paper shows") against one reading's
-    ensembles of Table I: [{'id', 'finding', 'verdict', 'evidence'}]."""
-    keys = ("E_kr", "eta", "P1_max", "P2_max", "broken_fraction", "corr_time_centre", "jump_ratio",
-            "eps_i", "eps_i_expected", "t_i", "t_i_expected", "sigma_max")
-    rows = _means(ens, keys)
+    ensembles of Table I: [{'id', 'finding', 'verdict', 'evidence', 'all', 'regime'}].  Every
+    verdict starts with yes, partly or no (postprocess.findings.word); 'all' is the trend over every
+    run of the series, 'regime' where a regime-restricted verdict holds."""
+    rows = _means(ens, KEYS)
+    for r, e in zip(rows, ens):
+        r["_crushes"] = crushes_row(e)
+        r["_bimodal"] = e
     base = next((r for r in ens if all(r.get(k) == v for k, v in BASE.items())), None)
     out = []
 
-    def add(i, finding, verdict, evidence):
-        out.append({"id": i, "finding": finding, "verdict": verdict, "evidence": evidence})
+    def add(i, finding, verdict, evidence, all_="", regime=""):
+        FD.word(verdict)   # every verdict is yes / partly / no
+        out.append({"id": i, "finding": finding, "verdict": verdict, "evidence": evidence, "all": all_,
+                    "regime": regime})
 
     if base is None:
         return out
-    m = {k: (base.get(k + "_mean"), base.get(k + "_se")) for k in keys}
+    m = {k: (base.get(k + "_mean"), base.get(k + "_se")) for k in KEYS}
     ratio_e = m["eps_i"][0] / m["eps_i_expected"][0] if m["eps_i"][0] and m["eps_i_expected"][0] else None
     ratio_t = m["t_i"][0] / m["t_i_expected"][0] if m["t_i"][0] and m["t_i_expected"][0] else None
     add("pulses", "the pulses look like those of a real Hopkinson bar", FD.pulse_verdict(ratio_e, ratio_t),
         f"incident plateau {_r(ratio_e)} of v0/(2c0), duration {_r(ratio_t)} of 2 l0/c0 (base case)")
-    def sig(key, ref, side):   # a bimodal outcome has no mean to judge: say so
-        return "bimodal" if base.get(key + "_bimodal") else significance(*m[key], ref, side)
 
-    add("crushes", "the base case crushes: a growing number of broken contacts (Fig. 5c)",
-        "bimodal" if base.get("broken_fraction_bimodal") else crush_verdict(*m["broken_fraction"]),
-        f"broken fraction {E.text(base, 'broken_fraction', 100, ' %')} of {base.get('bonds_mean') or 216:.0f} bonds")
+    def sig(key, ref, side):   # a bimodal outcome has no mean to judge: say so
+        if base.get(key + "_bimodal"):
+            return f"partly: bimodal ({_bimodal_text(base, key)}); no mean to judge"
+        return significance(*m[key], ref, side)
+
+    if base.get("broken_fraction_bimodal"):
+        cv = f"partly: bimodal — broken fraction {_bimodal_text(base, 'broken_fraction', 100, ' %')}"
+    else:
+        cv = crush_verdict(*m["broken_fraction"])
+    add("crushes", "the base case crushes: a growing number of broken contacts (Fig. 5c)", cv,
+        f"broken fraction {E.text(base, 'broken_fraction', 100, ' %')} of {base.get('bonds_mean') or 216:.0f} bonds "
+        f"(crushes: at least {100 * INTACT_BELOW:g} % of the bonds break)")
+    crushed = FD.word(cv) == "yes"
     add("edges_first", "fracture runs from the edges of the specimen towards its centre",
-        sig("corr_time_centre", 0.0, "below"),
-        f"Spearman(failure time, distance from centre) {E.text(base, 'corr_time_centre')} (negative: edges first)")
+        sig("corr_time_centre", 0.0, "below") if crushed or base.get("corr_time_centre_mean") is not None
+        else "no: the base case does not crush",
+        f"edges first (postprocess/metrics.py: Spearman of failure time with edge closeness) "
+        f"{E.text(base, 'corr_time_centre')} (negative: edges first)")
     add("discontinuity", "fracture is localised on lines of velocity discontinuity",
-        sig("jump_ratio", 1.0, "above"),
+        sig("jump_ratio", 1.0, "above") if base.get("jump_ratio_mean") is not None or base.get("jump_ratio_bimodal")
+        else "no: no failures to judge",
         f"velocity jump across failing bonds / median bond {E.text(base, 'jump_ratio')} (above 1: on jumps)")
     ref = dict(BASE)
-    for key, finding, rule in (
-            ("v0", "E_kr grows with v0", "grows_E"), ("v0", "eta is higher at lower velocities", "falls_eta"),
-            ("sigma_r", "a higher sigma_r needs more crushing energy", "grows_E"),
-            ("sigma_r", "sigma_r changes eta little", "little_eta"), ("v0", "P1 and P2 grow with v0", "both_P")):
+    for i in ("E_kr_v0", "eta_v0", "E_kr_sigma_r"):
+        key, k, direction, finding, crushing = SERIES[i]
         s = FD.series_rows(rows, key, SWEPT, ref)
         x = [r[key] for r in s]
-        if rule == "grows_E":
-            y, se = FD.column(s, "E_kr")
-            t = FD.trend(x, y, se)
-            add(f"E_kr_{key}", finding, FD.grows(t), f"E_kr [J] against {key}: {_series(x, s, 'E_kr')}: {t}")
-        elif rule == "falls_eta":
-            y, se = FD.column(s, "eta")
-            t = FD.trend(x, y, se)
-            add("eta_v0", finding, FD.falls_verdict(t, FD.rel_change(y)),
-                f"eta against v0: {_series(x, s, 'eta')}: {t}")
-        elif rule == "little_eta":
-            y, _ = FD.column(s, "eta")
-            sp = FD.spread(y)
-            add("eta_sigma_r", finding, FD.little_change(sp),
-                f"spread of eta over sigma_r {_r(sp)} (little: below {FD.ETA_SPREAD_MAX}); {_series(x, s, 'eta')}")
-        else:
-            t1 = FD.trend(x, *FD.column(s, "P1_max"))
-            t2 = FD.trend(x, *FD.column(s, "P2_max"))
-            add("P_v0", finding, FD.both_grow(t1, t2), f"P1_max {t1}; P2_max {t2}")
+        y, se = FD.column(s, k)
+        bim = [bool(r["_bimodal"].get(k + "_bimodal")) for r in s]
+        scale, unit, name = (1.0, "m/s", "v0") if key == "v0" else (1e-6, "MPa", "σ_r")
+        j = FD.judge_trend(x, y, se, direction, [r["_crushes"] for r in s] if crushing else None, bim,
+                           xname=name, xscale=scale, xunit=unit, what="η" if k == "eta" else k)
+        verdict = j["verdict"]
+        if i == "eta_v0" and j["word"] == "yes":
+            rc = FD.rel_change([yy for yy, r in zip(y, s) if r["_crushes"]])
+            if rc is not None and rc < FD.ETA_FALL_MIN:
+                verdict = f"partly: η falls at every step but by only {100 * rc:.2g} % of itself ({verdict})"
+        add(i, finding, verdict, f"{k} [{'1' if k == 'eta' else 'J'}] against {key}: {_series(x, s, k)}; all runs: "
+            f"{j['all']}; crushing (broken ≥ {100 * INTACT_BELOW:g} %): "
+            f"{', '.join(_r(a * scale, 3) for a, r in zip(x, s) if r['_crushes']) or 'none'} {unit}",
+            j["all"], j["regime"])
+    s = FD.series_rows(rows, "sigma_r", SWEPT, ref)
+    cr = [r for r in s if r["_crushes"]]
+    sp = FD.spread([r.get("eta") for r in cr])
+    add("eta_sigma_r", "sigma_r changes eta little",
+        FD.little_change(sp) if len(cr) >= 2 else "no: fewer than two σ_r crush",
+        f"spread of eta over the crushing sigma_r {_r(sp)} (little: below {FD.ETA_SPREAD_MAX}); "
+        f"{_series([r['sigma_r'] for r in s], s, 'eta')}")
+    s = FD.series_rows(rows, "v0", SWEPT, ref)
+    x = [r["v0"] for r in s]
+    t1 = FD.trend(x, *FD.column(s, "P1_max"))
+    t2 = FD.trend(x, *FD.column(s, "P2_max"))
+    add("P_v0", "P1 and P2 grow with v0", FD.both_grow(t1, t2), f"P1_max {t1}; P2_max {t2}")
+    for i in ("deformation_v0", "deformation_sigma_r"):
+        key, k, direction, finding, _ = SERIES[i]
+        s = FD.series_rows(rows, key, SWEPT, ref)
+        x = [r[key] for r in s]
+        y, se = FD.column(s, k)
+        scale, unit, name = (1.0, "m/s", "v0") if key == "v0" else (1e-6, "MPa", "σ_r")
+        j = FD.judge_trend(x, y, se, direction, None, [bool(r["_bimodal"].get(k + "_bimodal")) for r in s],
+                           xname=name, xscale=scale, xunit=unit, what="the strain at σ_max")
+        add(i, finding, j["verdict"], f"strain at sigma_max [1] against {key}: {_series(x, s, k)}", j["all"],
+            j["regime"])
     return out
+
+
+def unreproduced(readings: Mapping[str, Mapping]) -> List[str]:
+    """Ids of the findings that no reading gives 'yes' (a regime-restricted 'yes where ...' counts as yes)."""
+    ids = list(dict.fromkeys(v["id"] for rd in readings.values() for v in rd["verdicts"]))
+    return [i for i in ids if not any(FD.word(v["verdict"]) == "yes" for rd in readings.values()
+                                      for v in rd["verdicts"] if v["id"] == i)]
 
 
 def regime_cells(ens: Sequence[Mapping], v0: float = 5.0) -> List[Dict]:
@@ -237,12 +304,10 @@ def markdown(ctx: Mapping) -> str:
             finding = finding or (v and v["finding"])
             cells.append(f"**{v['verdict']}**: {v['evidence']}" if v else "n/a")
         L.append(f"| {finding} | " + " | ".join(cells) + " |")
-    none = [i for i in ids if all(next((v["verdict"] for v in rd["verdicts"] if v["id"] == i), "no") == "no"
-                                  for rd in ctx["readings"].values())]
-    L += ["", "Findings that no text-supported reading reproduces: " +
-          (", ".join(f"'{next(v['finding'] for v in rd['verdicts'] if v['id'] == i)}'" for i in none
-                     for rd in [next(iter(ctx["readings"].values()))]) if none else "none") +
-          " (the evidence is in the row of each).", ""]
+    none = unreproduced(ctx["readings"])
+    names = {v["id"]: v["finding"] for rd in ctx["readings"].values() for v in rd["verdicts"]}
+    L += ["", "Findings that no text-supported reading reproduces (no reading says 'yes'): " +
+          (", ".join(f"'{names[i]}'" for i in none) if none else "none") + " (the evidence is in the row of each).", ""]
     for name, rd in ctx["readings"].items():
         L += [f"## Table I, reading '{name}' (ensemble means ± SE)", "",
               "| v0 [m/s] | σ_r [MPa] | μ | n | λ | E_kr [J] | η [%] | σ_max [MPa] | broken [%] | regime shares |",

@@ -36,8 +36,8 @@ FIG_NAMES = {"v0": "Fig. 6a", "sigma_r": "Fig. 6b"}
 ROW_KEYS = ("line", "description", "status", "key", "same_run_as", "result", "log", "run_wall_s")
 EXTRA_UNITS = {"line": "", "description": "", "status": "", "key": "", "same_run_as": "", "result": "", "log": "",
                "run_wall_s": "s", "broken_total": "1", "fractured": "", "t_first_failure": "s",
-               "failure_edge_time_corr": "1", "failure_edge_distance_first": "1", "failure_edge_distance_last": "1"}
-FRACTURE_KEYS = ("broken_total", "fractured", "t_first_failure", "failure_edge_time_corr",
+               "failure_edge_distance_first": "1", "failure_edge_distance_last": "1"}
+FRACTURE_KEYS = ("broken_total", "fractured", "t_first_failure",
                  "failure_edge_distance_first", "failure_edge_distance_last")
 EXTRA_DOC = {
     "status": "ran (this sweep), skipped (finished before, recognised by its parameters), failed, or unreadable",
@@ -46,10 +46,7 @@ EXTRA_DOC = {
                    "for that first row",
     "broken_total": "broken bonds (tensile + shear) by the end of the run",
     "fractured": "True when at least one bond broke",
-    "failure_edge_time_corr": "Spearman correlation between failure time and the failed bond's distance from the "
-                              "specimen's centre (0 = centre, 1 = edge; max-norm over x and y): negative means "
-                              "the edges break first and fracture runs inwards",
-    "failure_edge_distance_first": "mean edge distance of the first quarter of failures (same scale)",
+    "failure_edge_distance_first": "mean edge closeness (postprocess.metrics.edge_closeness: 0 centre, 1 edge) of the first quarter of failures (same scale)",
     "failure_edge_distance_last": "mean edge distance of the last quarter of failures",
 }
 # spreadsheet programs run a cell starting with one of these as a formula
@@ -60,25 +57,18 @@ FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 # one run's fracture pattern
 # ------------------------------------------------------------------------------------------------
 def fracture_pattern(result: Mapping) -> Dict:
-    """Where and when bonds broke: count, first failure time, and whether the edges go first."""
+    """Where and when bonds broke: count, first failure time, and the edge closeness of the first and
+    last quarter of the failures (postprocess.metrics; the "edges first" correlation itself is the
+    summary's ``corr_time_centre``, from the same registry)."""
     import numpy as np
+    from . import metrics as M
     t = np.asarray(result.get("failures/time", []), float)
     out = {"broken_total": int(len(t)), "fractured": bool(len(t) > 0), "t_first_failure": None,
-           "failure_edge_time_corr": None, "failure_edge_distance_first": None, "failure_edge_distance_last": None}
+           "failure_edge_distance_first": None, "failure_edge_distance_last": None}
     if not len(t) or "geometry/grain_initial_position" not in result:
         return out
-    pos = np.asarray(result["geometry/grain_initial_position"], float)
-    g1 = np.asarray(result["failures/grain1"], int)
-    g2 = np.asarray(result["failures/grain2"], int)
-    mid = 0.5 * (pos[g1] + pos[g2])
-    c = 0.5 * (pos.min(0) + pos.max(0))
-    half = 0.5 * (pos.max(0) - pos.min(0))
-    half[half == 0] = 1.0
-    d = np.max(np.abs(mid - c) / half, axis=1)        # 0 at the centre, 1 on the outer grains' centres
-    o = np.argsort(t, kind="mergesort")
-    q = max(1, len(t) // 4)
-    out.update(t_first_failure=float(t.min()), failure_edge_time_corr=FD.spearman(t.tolist(), d.tolist()),
-               failure_edge_distance_first=float(d[o[:q]].mean()), failure_edge_distance_last=float(d[o[-q:]].mean()))
+    first, last = M.edge_closeness_quarters(result)
+    out.update(t_first_failure=float(t.min()), failure_edge_distance_first=first, failure_edge_distance_last=last)
     return out
 
 

@@ -25,7 +25,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TABLE1 = os.path.join(ROOT, "yade_scripts", "table1.table")
 MAP_SIGMA = (0.25e6, 0.5e6, 1e6, 2e6, 3e6, 5e6, 10e6, 20e6)     # [Pa] at v0 = 5 m/s
 MAP_KS = (0.0, 0.25, 0.5, 1.0, 2.0)
-SUMMARY_KEYS = ("E_i", "E_r", "E_t", "E_kr", "eta", "P1_max", "P2_max", "sigma_max", "eps_i", "eps_i_expected",
+SUMMARY_KEYS = ("E_i", "E_r", "E_t", "E_kr", "eta", "P1_max", "P2_max", "sigma_max", "strain_at_sigma_max", "eps_i",
+                "eps_i_expected",
                 "t_i", "t_i_expected", "bonds", "broken_tensile", "broken_shear")
 
 

@@ -22,7 +22,7 @@ def run(seed, **kw):
     return {"params": p, "E_i": E_i, "E_kr": E_kr, "eta": E_kr / E_i, "P1_max": 6e3 * v * noise,
             "P2_max": 5.9e3 * v * noise, "sigma_max": 1.2e7 * v, "eps_i": v / (2 * 4870) * 0.999,
             "eps_i_expected": v / (2 * 4870), "t_i": 8.3e-5, "t_i_expected": 8.21e-5, "bonds": 216,
-            "broken_fraction": 0.6 * noise, "corr_time_centre": -0.2 * noise, "jump_ratio": 1.5 * noise,
+            "broken_fraction": 0.6 * noise, "strain_at_sigma_max": 1e-3 * v * noise, "corr_time_centre": -0.2 * noise, "jump_ratio": 1.5 * noise,
             "regime": "faces"}
 
 
@@ -38,7 +38,9 @@ def table1(make=run, seeds=8):
 
 
 def by_id(vs):
-    return {v["id"]: v["verdict"] for v in vs}
+    """id -> yes / partly / no (every verdict must start with one of them)."""
+    from postprocess.findings import word
+    return {v["id"]: word(v["verdict"]) for v in vs}
 
 
 def test_ensembles_group_the_seeds_of_each_row():
@@ -87,17 +89,18 @@ def test_noise_larger_than_the_effect_is_not_a_finding():
         r = run(seed, **kw)
         r["corr_time_centre"] = -0.01 + (0.3 if seed % 2 else -0.3)
         return r
-    assert by_id(R.verdicts(R.ensembles(table1(split))))["edges_first"] == "bimodal"
+    vs = {v["id"]: v["verdict"] for v in R.verdicts(R.ensembles(table1(split)))}
+    assert vs["edges_first"].startswith("partly: bimodal")
 
 
 def test_significance_rule():
     assert R.significance(-0.3, 0.1, 0.0, "below") == "yes"
-    assert R.significance(-0.15, 0.1, 0.0, "below") == "partly"
+    assert R.significance(-0.15, 0.1, 0.0, "below").startswith("partly")
     assert R.significance(0.1, 0.01, 0.0, "below") == "no"
     assert R.significance(1.5, 0.2, 1.0, "above") == "yes"
-    assert R.significance(None, None, 1.0, "above") == "no"
-    assert R.crush_verdict(0.6, 0.02) == "yes" and R.crush_verdict(0.0, 0.0) == "no"
-    assert R.crush_verdict(0.03, 0.01) == "no"      # 3 % of bonds, not 2 SE above the 2 % line
+    assert R.significance(None, None, 1.0, "above").startswith("no")
+    assert R.crush_verdict(0.6, 0.02) == "yes" and R.crush_verdict(0.0, 0.0).startswith("no")
+    assert R.crush_verdict(0.03, 0.01).startswith("no")      # 3 % of bonds, not 2 SE above the 2 % line
 
 
 def test_regime_cells_take_the_dominant_regime():
@@ -129,3 +132,80 @@ def test_markdown_states_every_verdict_and_the_unreproduced_findings():
     # the one finding that neither reading reproduces here is named as such
     line = next(ln for ln in md.splitlines() if ln.startswith("Findings that no text-supported reading"))
     assert "sigma_r changes eta little" in line and "E_kr grows with v0" not in line
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 17: the defects of the verdicts at 031a92a, each on a synthetic ensemble
+# ------------------------------------------------------------------------------------------------
+def _intact(seed, **kw):
+    """The 'kit' reading's intact specimen: nothing breaks, E_kr ∝ v0² (elastic), η drifts by ~1 %."""
+    r = run(seed, **kw)
+    v = r["params"]["v0"]
+    r.update(E_kr=0.000431 * v * v * (1 - 0.001 * v), broken_fraction=0.0, corr_time_centre=None, jump_ratio=None,
+             regime="intact")
+    r["eta"] = r["E_kr"] / r["E_i"]
+    return r
+
+
+def test_an_intact_specimens_energy_is_no_crushing_finding():
+    """Old code: 'yes' for E_kr grows with v0 and 'formally only' for η on an intact specimen."""
+    vs = {v["id"]: v["verdict"] for v in R.verdicts(R.ensembles(table1(_intact)))}
+    from postprocess.findings import word
+    for k in ("E_kr_v0", "eta_v0", "E_kr_sigma_r", "crushes", "edges_first"):
+        assert word(vs[k]) == "no", (k, vs[k])
+    assert "intact" in vs["E_kr_v0"]
+
+
+def test_every_verdict_is_yes_partly_or_no_and_the_list_names_every_finding_without_a_yes():
+    """Old code: 'formally only' / 'bimodal' verdicts, and a list that needed every reading to say
+    exactly 'no', so a finding one reading called 'formally only' was silently dropped."""
+    from postprocess.findings import word
+
+    def etaflat(seed, **kw):   # crushes, but η falls by < 10 % of itself: partly
+        r = run(seed, **kw)
+        r["eta"] = 0.06 * (1 - 0.005 * r["params"]["v0"]) * (1 + 0.0005 * (seed - 4.5))
+        return r
+    paper = R.verdicts(R.ensembles(table1(etaflat)))
+    kit = R.verdicts(R.ensembles(table1(_intact)))
+    for v in paper + kit:
+        word(v["verdict"])
+    assert word(next(v for v in paper if v["id"] == "eta_v0")["verdict"]) == "partly"
+    none = R.unreproduced({"paper": {"verdicts": paper}, "kit": {"verdicts": kit}})
+    assert "eta_v0" in none and "E_kr_v0" not in none and "pulses" not in none
+    ctx = {"command": "./shpb reproduce", "kit_version": "abc", "engine": "yade", "seeds": 8, "map_seeds": 4,
+           "wall": 10.0, "jobs": 2, "runs": 100, "cells": [], "figures": {},
+           "readings": {"paper": {"doc": "d1", "ens": R.ensembles(table1(etaflat)), "verdicts": paper},
+                        "kit": {"doc": "d2", "ens": R.ensembles(table1(_intact)), "verdicts": kit}}}
+    line = next(ln for ln in R.markdown(ctx).splitlines() if ln.startswith("Findings that no text-supported"))
+    assert "eta is higher at lower velocities" in line
+
+
+def test_bimodal_base_case_is_partly_and_said():
+    """Old code: the verdict 'bimodal', which is none of yes / partly / no."""
+    def split(seed, **kw):
+        r = run(seed, **kw)
+        if not kw:
+            r["broken_fraction"] = 0.9 if seed % 2 else 0.05
+        return r
+    vs = {v["id"]: v["verdict"] for v in R.verdicts(R.ensembles(table1(split)))}
+    assert vs["crushes"].startswith("partly: bimodal")
+
+
+def test_inverted_P2_in_the_ensembles_is_no():
+    def inv(seed, **kw):
+        r = run(seed, **kw)
+        r["P2_max"] = 1e5 / r["params"]["v0"]
+        return r
+    vs = {v["id"]: v["verdict"] for v in R.verdicts(R.ensembles(table1(inv)))}
+    assert vs["P_v0"].startswith("no") and "P2" in vs["P_v0"]
+
+
+def test_deformation_finding_is_judged():
+    v = by_id(R.verdicts(R.ensembles(table1())))
+    assert v["deformation_v0"] == "yes"
+
+    def shrink(seed, **kw):
+        r = run(seed, **kw)
+        r["strain_at_sigma_max"] = 1e-2 / r["params"]["v0"]
+        return r
+    assert by_id(R.verdicts(R.ensembles(table1(shrink))))["deformation_v0"] == "no"
