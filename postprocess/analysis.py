@@ -45,8 +45,16 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
                  "interface/P2", "bars/incident_face_x", "bars/transmitted_face_x"):
         if name in result:
             _finite(result, name)
-    t, dt, (g_i, g_t) = W.uniform_time(result["time"], result["bars/incident_gauge_strain"],
-                                       result["bars/transmitted_gauge_strain"])
+    # the gauge links' velocities (simulations that record them): the exact energy flux of the chain
+    vel = [k for k in (W.GAUGE_VELOCITY["incident"], W.GAUGE_VELOCITY["transmitted"]) if k in result]
+    use_flux = len(vel) == 2 and result["attrs"].get("source") != "lab"
+    extra = [result[k] for k in vel] if use_flux else []
+    for k in vel if use_flux else []:
+        _finite(result, k)
+    t, dt, sigs = W.uniform_time(result["time"], result["bars/incident_gauge_strain"],
+                                 result["bars/transmitted_gauge_strain"], *extra)
+    g_i, g_t = sigs[0], sigs[1]
+    v_i, v_t = (sigs[2], sigs[3]) if use_flux else (None, None)
     if start is None and geom.get("incident_start_source") == "manual" and "incident_start" in geom:
         start = float(geom["incident_start"])   # a manual start given when the lab record was imported
     if result["attrs"].get("source") == "lab":   # manual starts, bar lengths: postprocess/lab/windows.py
@@ -57,8 +65,16 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
         win = W.find_windows(t, g_i, g_t, c0, L_i, L_t, start=start, length=length, fraction=fraction)
         inc, ref, tr = W.separate(t, g_i, g_t, win)
 
-    E_i, E_r, E_t = (W.pulse_energy(x, dt, EF, c0) for x in (inc, ref, tr))
-    E_kr = E_i - (E_r + E_t)
+    eps2 = dict(zip(("E_i", "E_r", "E_t"), (W.pulse_energy(x, dt, EF, c0) for x in (inc, ref, tr))))
+    eps2["E_kr"] = eps2["E_i"] - (eps2["E_r"] + eps2["E_t"])
+    if use_flux:   # exact for the discrete chain: the power -EF eps v through each gauge link, same windows
+        flux = W.flux_energies(g_i, g_t, v_i, v_t, win, dt, EF)
+        E_i, E_r, E_t, E_kr = (flux[k] for k in ("E_i", "E_r", "E_t", "E_kr"))
+        estimator = "flux"
+    else:
+        flux = None
+        E_i, E_r, E_t, E_kr = (eps2[k] for k in ("E_i", "E_r", "E_t", "E_kr"))
+        estimator = "eps2"
     eps_i, t_i, (ta, tb) = W.plateau(t, inc)
 
     params = result.get("params", {})
@@ -141,7 +157,8 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
         "t": t, "dt": dt, "gauge": {"incident": g_i, "transmitted": g_t},
         "windows": win,
         "pulses": {"incident": inc, "reflected": ref, "transmitted": tr},
-        "energies": {"E_i": E_i, "E_r": E_r, "E_t": E_t, "E_kr": E_kr, "eta": E_kr / E_i if E_i > 0 else None},
+        "energies": {"E_i": E_i, "E_r": E_r, "E_t": E_t, "E_kr": E_kr, "eta": E_kr / E_i if E_i > 0 else None,
+                     "estimator": estimator, "eps2": eps2, "flux": flux},
         "plateau": {"eps_i": eps_i, "t_i": t_i, "t_half": (ta, tb)},
         "expected": expected,
         "dispersion": {"method": method, "note": note},

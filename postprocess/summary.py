@@ -27,6 +27,10 @@ UNITS = {
     "equilibrium_error": "1", "equilibrium_error_direct": "1",
     "E_kr_internal": "J", "E_kr_difference": "J", "E_dissipated": "J", "t_energy_eval": "s",
     "energy_drift": "1",
+    "energy_estimator": "", "E_i_eps2": "J", "E_r_eps2": "J", "E_t_eps2": "J", "E_kr_eps2": "J",
+    "E_kr_flux": "J", "E_kr_estimator_difference": "J", "E_kr_eps2_difference": "J",
+    "E_kr_bond_failure": "J", "E_kr_friction": "J", "E_kr_kinetic": "J", "E_kr_elastic": "J",
+    "E_kr_damping": "J", "E_kr_contacts": "J",
     "dispersion": "", "P1_error_shift": "1", "P1_error_corrected": "1",
     "window_start": "s", "window_length": "s", "transit": "s",
     "params": "SI (see ./shpb params)", "notes": "",
@@ -50,6 +54,20 @@ DOC = {
     "E_kr_internal": "specimen energy from the run's accounting (kinetic + elastic + dissipated in the "
                      "specimen + face contacts) when the wave windows close at the faces",
     "E_kr_difference": "E_kr - E_kr_internal",
+    "energy_estimator": "how E_i, E_r, E_t (and so E_kr, eta) were computed: 'flux' (the chain's exact energy flux "
+                        "through the gauge links, simulations that record the gauge velocities) or 'eps2' "
+                        "(EF c0 int eps^2 dt: lab records and older simulation files)",
+    "E_kr_eps2": "E_kr from EF c0 int eps^2 dt (the continuous-bar formula), always computed",
+    "E_kr_flux": "E_kr from the exact energy flux through the gauge links (None without gauge velocities)",
+    "E_kr_estimator_difference": "E_kr_flux - E_kr_eps2 (the continuous-bar formula's error on the chain)",
+    "E_kr_eps2_difference": "E_kr_eps2 - E_kr_internal",
+    "E_kr_bond_failure": "make-up of E_kr_internal: energy lost in bond failures (at t_energy_eval)",
+    "E_kr_friction": "make-up of E_kr_internal: Coulomb friction work, grain-grain and grain-face together (the "
+                     "run records one total)",
+    "E_kr_kinetic": "make-up of E_kr_internal: the specimen's kinetic energy (its rigid translation included)",
+    "E_kr_elastic": "make-up of E_kr_internal: elastic energy held in the specimen's contacts",
+    "E_kr_damping": "make-up of E_kr_internal: viscous damping work",
+    "E_kr_contacts": "make-up of E_kr_internal: elastic energy of the bar-face and striker contacts",
     "P1_error_shift": "rms (P1 waves - P1 recorded) / max P1 recorded, non-dispersive shift",
     "P1_error_corrected": "same with the dispersion correction named in 'dispersion'",
 }
@@ -93,6 +111,13 @@ def summarize(result: Dict, analysis: Optional[Dict] = None) -> Dict:
         "E_dissipated": inner["E_dissipated"] if inner else None,
         "t_energy_eval": inner["t_eval"] if inner else None,
         "energy_drift": inner.get("total_drift") if inner else None,
+        "energy_estimator": en.get("estimator", "eps2"),
+        "E_i_eps2": (en.get("eps2") or en)["E_i"], "E_r_eps2": (en.get("eps2") or en)["E_r"],
+        "E_t_eps2": (en.get("eps2") or en)["E_t"], "E_kr_eps2": (en.get("eps2") or en)["E_kr"],
+        "E_kr_flux": en["flux"]["E_kr"] if en.get("flux") else None,
+        "E_kr_estimator_difference": (en["flux"]["E_kr"] - en["eps2"]["E_kr"]) if en.get("flux") else None,
+        "E_kr_eps2_difference": ((en.get("eps2") or en)["E_kr"] - inner["E_kr_internal"]) if inner else None,
+        **make_up(inner),
         "dispersion": a["dispersion"]["method"],
         "P1_error_shift": a["comparison"].get("shift", {}).get("P1_rms_error"),
         "P1_error_corrected": a["comparison"].get(a["dispersion"]["method"], {}).get("P1_rms_error"),
@@ -115,6 +140,33 @@ def summarize(result: Dict, analysis: Optional[Dict] = None) -> Dict:
     out = {k: _clean(v) for k, v in out.items()}
     out["units"] = {k: UNITS[k] for k in out}
     return out
+
+
+MAKE_UP = {"E_kr_bond_failure": "bond_failure_loss", "E_kr_friction": "friction_work",
+           "E_kr_kinetic": "kinetic_specimen", "E_kr_elastic": "elastic_specimen", "E_kr_damping": "damping_work",
+           "E_kr_contacts": "elastic_contacts"}
+
+
+def make_up(inner: Optional[Dict]) -> Dict:
+    """The parts of E_kr_internal [J] (postprocess.specimen.internal_energy) under the summary's names;
+    None for lab records or a term the file lacks.  Friction is one total: the run does not record
+    grain-grain and grain-face friction apart."""
+    parts = (inner or {}).get("parts") or {}
+    return {k: parts.get(v) for k, v in MAKE_UP.items()}
+
+
+def make_up_text(s: Dict) -> str:
+    """'bond failure 25 %, friction 56 %, ...' of a summary (or an ensemble's K_mean), or ''."""
+    def g(k):
+        return s.get(k) if s.get(k) is not None else s.get(k + "_mean")
+    tot = g("E_kr_internal")
+    if not tot:
+        return ""
+    names = {"E_kr_bond_failure": "bond failure", "E_kr_friction": "friction (grain-grain + grain-face)",
+             "E_kr_kinetic": "kinetic", "E_kr_elastic": "elastic", "E_kr_damping": "damping",
+             "E_kr_contacts": "face contacts"}
+    return ", ".join(f"{n} {g(k) * 1e3:.3g} mJ ({100 * g(k) / tot:.0f} %)" for k, n in names.items()
+                     if g(k) is not None and (abs(g(k)) > 1e-4 * abs(tot)))
 
 
 def _max(x) -> Optional[float]:

@@ -321,6 +321,36 @@ def to_faces(inc: np.ndarray, ref: np.ndarray, tr: np.ndarray, dt: float, L_i: f
 # ------------------------------------------------------------------------------------------------
 # pulse measures and energies
 # ------------------------------------------------------------------------------------------------
+GAUGE_VELOCITY = {"incident": "bars/incident_gauge_velocity", "transmitted": "bars/transmitted_gauge_velocity"}
+ENERGY_ESTIMATORS = {
+    "flux": "exact energy flux of the chain through each gauge link, int -EF eps v dt over each window (eps tension "
+            "positive, v the mean x velocity of the link's two elements; reflected counted towards -x)",
+    "eps2": "EF c0 int eps^2 dt over each window (exact for a continuous, non-dispersive bar; lab records, and "
+            "simulation files without the gauge velocities)",
+}
+
+
+def flux_energies(eps_i_gauge: np.ndarray, eps_t_gauge: np.ndarray, v_i_gauge: np.ndarray, v_t_gauge: np.ndarray,
+                  w: "Windows", dt: float, EF: float) -> dict:
+    """E_i, E_r, E_t [J] (and E_kr) as the energy that flows through the gauge links in each window.
+
+    The power through a link towards +x is -EF eps v (eps tension positive, v its mean velocity [m/s]):
+    the incident and transmitted pulses carry energy towards +x, the reflected one towards -x, so
+    E_i = int_inc -EF eps v dt, E_r = int_ref +EF eps v dt, E_t = int_tr -EF eps v dt (rectangle rule
+    over each window's samples, as :func:`pulse_energy`).  Exact for the discrete chain, whose
+    high-frequency ripple carries less energy than EF c0 eps^2 says (its impedance and group
+    velocity fall with frequency)."""
+    p_i = -EF * np.asarray(eps_i_gauge, float) * np.asarray(v_i_gauge, float)
+    p_t = -EF * np.asarray(eps_t_gauge, float) * np.asarray(v_t_gauge, float)
+
+    def integral(p, which):
+        a, b = w.slices[which]
+        return float(np.sum(p[a:b]) * dt)
+    out = {"E_i": integral(p_i, "incident"), "E_r": -integral(p_i, "reflected"), "E_t": integral(p_t, "transmitted")}
+    out["E_kr"] = out["E_i"] - (out["E_r"] + out["E_t"])
+    return out
+
+
 def pulse_energy(eps: np.ndarray, dt: float, EF: float, c0: float) -> float:
     """W = EF c0 integral eps^2 dt [J] (rectangle rule on the uniform base; eps zero outside its
     window)."""
