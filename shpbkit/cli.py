@@ -19,7 +19,7 @@ from .errors import KitError
 from . import params as P
 
 MODULES = ["shpbkit.cli", "postprocess.cli", "postprocess.lab", "shpbkit.calibrate", "shpbkit.sweep", "shpbkit.crosscheck",
-           "shpbkit.bench", "shpbkit.reproduce", "shpbkit.resolution"]
+           "shpbkit.bench", "shpbkit.reproduce", "shpbkit.resolution", "shpbkit.sensitivity"]
 
 
 def _progress_printer(quiet: bool):

@@ -21,7 +21,7 @@ Cariboni & Saltelli (2007):
   base-case numbers E_kr, eta and the broken fraction.
 
 The runs go through the kit's sweep (shpbkit.sweep: resumable, ``--scheduler`` for Dask), one
-table for the whole design.  The analysis is postprocess.sensitivity_report.
+table for the whole design.  The analysis and the page: postprocess/sensitivity_report.py.
 """
 from __future__ import annotations
 
@@ -126,9 +126,9 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
     os.makedirs(out, exist_ok=True)
     pts = design_points(trajectories, seed=seed)
     table = write_table(os.path.join(out, "design.table"), pts, rows)
-    with open(os.path.join(out, "design.json.part"), "w") as f:
-        json.dump({"trajectories": trajectories, "seeds": seeds, "rows": rows, "points": pts, "seed": seed}, f)
-    os.replace(os.path.join(out, "design.json.part"), os.path.join(out, "design.json"))
+    from postprocess.schema import atomic_text
+    atomic_text(os.path.join(out, "design.json"),
+                json.dumps({"trajectories": trajectories, "seeds": seeds, "rows": rows, "points": pts, "seed": seed}))
     runs_dir = os.path.join(out, "sweep")
     t0 = time.time()
     if not report_only:
@@ -139,11 +139,12 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
     from postprocess import sensitivity_report as SR
     res = SR.analyse(rows_, pts, list(FACTORS))
     try:
-        sw = json.load(open(os.path.join(runs_dir, "sweep.json")))
+        with open(os.path.join(runs_dir, "sweep.json")) as f:
+            sw = json.load(f)
         wall_s = float(sw.get("wall_s") or wall)
-    except (OSError, ValueError):
-        wall_s = wall
-    cpu = sum(float(r.get("run_wall_s") or 0) for r in rows_)
+        cpu = sum(float(r.get("run_wall_s") or 0) for r in sw.get("runs", []) if r.get("same_run_as") is None)
+    except (OSError, ValueError, TypeError):
+        wall_s, cpu = wall, 0.0
     doc = doc or os.path.join(ROOT, "docs", "sensitivity.md")
     figdir = os.path.join(os.path.dirname(doc), "figures", "sensitivity")
     ctx = {"command": command, "trajectories": trajectories, "seeds": seeds, "rows": rows, "factors": FACTORS,
