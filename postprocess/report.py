@@ -200,6 +200,7 @@ def _report_into(result, a: Dict, s: Dict, out: str, animation: bool) -> None:
                 f"<code>./shpb run --seeds N</code>.</p>"),
         ("Headline", table_html(headline(s), ["quantity", "value"])),
         ("Energies", table_html(energy_rows, ["quantity", "J (η: -)"], numeric=(1,))),
+        ("What E_kr is made of", energy_makeup_html(s)),
         ("(a) Pulses", windows + fig_or_note("pulses", "pulses")),
         ("Face forces and equilibrium", comp_html + fig_or_note("forces", "face forces")),
         ("(b) Specimen response", fig_or_note("response", "specimen response")),
@@ -215,3 +216,19 @@ def _report_into(result, a: Dict, s: Dict, out: str, animation: bool) -> None:
     ]
     with open(os.path.join(out, "report.html"), "w", encoding="utf-8") as fh:
         fh.write(html_page(f"SHPB report — {os.path.basename(str(m['path']))}", sections))
+
+
+def energy_makeup_html(s: Dict) -> str:
+    """The crushing energy by its estimators (exact flux through the gauge links, EF c0 int eps^2, the
+    run's accounting) and the accounting's make-up with shares (postprocess.summary keys)."""
+    from .summary import make_up_text
+    rows = [("E_kr, exact flux through the gauge links [J]", s.get("E_kr_flux")),
+            ("E_kr, EF c0 ∫ε² dt [J]", s.get("E_kr_eps2")),
+            ("E_kr, the run's accounting at the windows' close [J]", s.get("E_kr_internal")),
+            ("flux − ∫ε² [J]", s.get("E_kr_estimator_difference")),
+            ("∫ε² − accounting [J]", s.get("E_kr_eps2_difference"))]
+    txt = make_up_text(s)
+    return (f"<p>E_kr and η above use the estimator <code>{html.escape(str(s.get('energy_estimator')))}</code>. "
+            f"Make-up of the accounting: {html.escape(txt) if txt else 'not recorded (lab record)'}; friction is "
+            f"one total (grain–grain and grain–face together).</p>"
+            + table_html([(k, v) for k, v in rows], ["quantity", "value"], numeric=(1,)))

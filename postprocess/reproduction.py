@@ -201,6 +201,21 @@ def unreproduced(readings: Mapping[str, Mapping]) -> List[str]:
                                       for v in rd["verdicts"] if v["id"] == i)]
 
 
+MAKEUP_ROWS = ({}, {"sigma_r": 2e6}, {"v0": 10.0}, {"sigma_r": 20e6})
+
+
+def _makeup_row(r: Mapping) -> bool:
+    """The make-up table's rows: the base case, sigma_r = 2 and 20 MPa, v0 = 10 m/s."""
+    return any(all(r.get(k) == dict(BASE, **d)[k] for k in SWEPT) for d in MAKEUP_ROWS)
+
+
+def _row_name(r: Mapping) -> str:
+    diff = [k for k in SWEPT if r.get(k) != BASE[k]]
+    if not diff:
+        return "base"
+    return ", ".join(f"{k} = {r[k] / 1e6:g} MPa" if k == "sigma_r" else f"{k} = {r[k]:g}" for k in diff)
+
+
 def regime_cells(ens: Sequence[Mapping], v0: float = 5.0) -> List[Dict]:
     """The regime map: per ensemble, sigma_r/v0 [Pa s/m], ks/kn, the dominant regime and the shares."""
     out = []
@@ -287,14 +302,30 @@ def markdown(ctx: Mapping) -> str:
          f"{ctx['map_seeds']} per regime-map cell; {ctx['runs']} runs in {ctx['wall']:.0f} s wall "
          f"({ctx['jobs']} jobs). Each number is an ensemble mean ± standard error over seeds of the bond-strength "
          f"scatter (docs/model.md); verdicts come from `postprocess/reproduction.py` and "
-         f"`postprocess/findings.py` (unit-tested), never typed by hand. 'yes' needs the effect to exceed "
-         f"{Z:g} standard errors; 'partly' means the mean points the paper's way within the noise.", "",
+         f"`postprocess/findings.py` (unit-tested), never typed by hand.", "",
+         "**How a verdict is reached.** Every verdict is *yes*, *partly* (stating what holds) or *no* (stating "
+         f"why). A trend is judged step by step: each step between neighbouring values must exceed {Z:g} combined "
+         "standard errors of its own two ensembles. A finding about crushing (E_kr, η) is judged only on the rows "
+         f"where the specimen crushes (ensemble mean broken fraction ≥ {100 * INTACT_BELOW:g} % of the bonds, the "
+         "regime classifier's intact line): an intact specimen's E_kr is its elastic and kinetic energy and face "
+         "friction, no crushing energy. Such a verdict states the regime it holds in ('yes where the specimen "
+         "crushes (…)'), and the evidence gives the trend over all rows beside it. A bimodal ensemble has no mean "
+         "and is left out, which caps the verdict at 'partly'. Fracture numbers come from the one registry "
+         "`postprocess/metrics.py` (edges first: Spearman of failure time with the failed bond's max-norm edge "
+         "closeness).", "",
+         *([f"**Robust or a reading?** The last column is from the sensitivity study "
+            f"([sensitivity.md](sensitivity.md), {ctx['sensitivity'].get('points')} design points over "
+            f"{', '.join(ctx['sensitivity'].get('factors', []))}): 'robust' when the verdict is 'yes' at every "
+            f"point (or at none), else the reading it hinges on.", ""] if ctx.get("sensitivity") else
+           ["The sensitivity of each finding to the readings the paper leaves open: [sensitivity.md](sensitivity.md) "
+            "(`./shpb sensitivity`; not yet run for this page).", ""]),
          "## Readings", ""]
     for name, rd in ctx["readings"].items():
         L.append(f"* **{name}**: {rd['doc']}")
+    sens = (ctx.get("sensitivity") or {}).get("findings") or {}
     L += ["", "## The findings", "", "| finding (paper, section 4) | " +
-          " | ".join(f"reading '{n}'" for n in ctx["readings"]) + " |",
-          "|---|" + "---|" * len(ctx["readings"])]
+          " | ".join(f"reading '{n}'" for n in ctx["readings"]) + " | robust? (sensitivity.md) |",
+          "|---|" + "---|" * len(ctx["readings"]) + "---|"]
     ids = [v["id"] for v in next(iter(ctx["readings"].values()))["verdicts"]]
     for i in ids:
         cells = []
@@ -302,8 +333,10 @@ def markdown(ctx: Mapping) -> str:
         for rd in ctx["readings"].values():
             v = next((v for v in rd["verdicts"] if v["id"] == i), None)
             finding = finding or (v and v["finding"])
-            cells.append(f"**{v['verdict']}**: {v['evidence']}" if v else "n/a")
-        L.append(f"| {finding} | " + " | ".join(cells) + " |")
+            cells.append(f"**{v['verdict']}**. Evidence: {v['evidence']}" if v else "n/a")
+        sv = sens.get(i)
+        rob = (f"{sv['robustness']} (yes at {sv['yes']} of {sv['points']} points)" if sv else "not in the study")
+        L.append(f"| {finding} | " + " | ".join(cells) + f" | {rob} |")
     none = unreproduced(ctx["readings"])
     names = {v["id"]: v["finding"] for rd in ctx["readings"].values() for v in rd["verdicts"]}
     L += ["", "Findings that no text-supported reading reproduces (no reading says 'yes'): " +
@@ -318,7 +351,27 @@ def markdown(ctx: Mapping) -> str:
                      f"{E.text(r, 'E_kr')} | {E.text(r, 'eta', 100)} | {E.text(r, 'sigma_max', 1e-6)} | "
                      f"{E.text(r, 'broken_fraction', 100)} | {sh} |")
         L.append("")
-    L += ["## Regime map", "",
+    L += ["## What E_kr is made of", "",
+          "The run's own energy accounting at the time the wave windows close at the faces (E_kr_internal, "
+          "postprocess/specimen.py), split into its terms, ensemble means [J] and shares of the accounting. Friction is "
+          "one total: the engines record grain–grain and grain–face friction together. Beside it E_kr from the "
+          "waves by EF·c0·∫ε²dt and, where the files record the gauge velocities, by the exact flux through the "
+          "gauge links.", "",
+          "| reading | row | E_kr waves ∫ε² [J] | E_kr flux [J] | E_kr accounting [J] | bond failure | friction | "
+          "kinetic | elastic | damping | face contacts |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, rd in ctx["readings"].items():
+        for r in rd["ens"]:
+            tot = r.get("E_kr_internal_mean")
+            if not tot or not (r.get("broken_fraction_mean") or 0) >= 0 or not _makeup_row(r):
+                continue
+            cells = []
+            for k in ("E_kr_bond_failure", "E_kr_friction", "E_kr_kinetic", "E_kr_elastic", "E_kr_damping",
+                      "E_kr_contacts"):
+                m = r.get(k + "_mean")
+                cells.append("n/a" if m is None else f"{m:.3g} ({100 * m / tot:.0f} %)")
+            L.append(f"| {name} | {_row_name(r)} | {E.text(r, 'E_kr_eps2')} | {E.text(r, 'E_kr_flux')} | "
+                     f"{E.text(r, 'E_kr_internal')} | " + " | ".join(cells) + " |")
+    L += ["", "## Regime map", "",
           "S_t by the paper's section rule, v0 = 5 m/s, σ_r varied; the kit reading's base case is drawn at the "
           "σ_r that gives its bonds the same S_t. Regime of a run (postprocess/fracture.py): intact (fewer than "
           f"{100 * INTACT_BELOW:g} % of the bonds broken), front (one sweep as the wave passes: at least "

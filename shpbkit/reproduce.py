@@ -27,7 +27,9 @@ MAP_SIGMA = (0.25e6, 0.5e6, 1e6, 2e6, 3e6, 5e6, 10e6, 20e6)     # [Pa] at v0 = 5
 MAP_KS = (0.0, 0.25, 0.5, 1.0, 2.0)
 SUMMARY_KEYS = ("E_i", "E_r", "E_t", "E_kr", "eta", "P1_max", "P2_max", "sigma_max", "strain_at_sigma_max", "eps_i",
                 "eps_i_expected",
-                "t_i", "t_i_expected", "bonds", "broken_tensile", "broken_shear")
+                "t_i", "t_i_expected", "bonds", "broken_tensile", "broken_shear", "E_kr_internal", "E_kr_eps2",
+                "E_kr_flux", "E_kr_bond_failure", "E_kr_friction", "E_kr_kinetic", "E_kr_elastic", "E_kr_damping",
+                "E_kr_contacts")
 
 
 def run_row(path: str) -> Dict:
@@ -134,7 +136,13 @@ def study(out: str, seeds: int = 8, map_seeds: int = 4, jobs: Optional[int] = No
     figs = {k: os.path.join(rel, os.path.basename(v)) for k, v in figs.items()}
     cmd = "./shpb reproduce" + (f" --seeds {seeds}" if seeds != 8 else "") + \
         (f" --map-seeds {map_seeds}" if map_seeds != 4 else "")
-    ctx = {"command": cmd, "kit_version": ", ".join(kits) if report_only else kit_version(), "engine": engine, "seeds": seeds, "map_seeds": map_seeds,
+    sens = None   # the sensitivity study's per-finding robustness (./shpb sensitivity), when it has run
+    sj = os.path.join(os.path.dirname(doc), "figures", "sensitivity", "sensitivity.json")
+    if os.path.exists(sj):
+        import json
+        with open(sj) as f:
+            sens = json.load(f)
+    ctx = {"sensitivity": sens, "command": cmd, "kit_version": ", ".join(kits) if report_only else kit_version(), "engine": engine, "seeds": seeds, "map_seeds": map_seeds,
            "wall": wall, "jobs": jobs, "runs": nruns, "readings": readings, "cells": cells, "figures": figs,
            "report_only": report_only}
     from postprocess.schema import atomic_text
