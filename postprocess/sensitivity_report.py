@@ -107,12 +107,9 @@ def wilson(k: int, n: int, z: float = 1.96):
 
 
 def analyse(rows: Sequence[Mapping], points: Sequence[Mapping], factors: Sequence[str],
-            ranges: Optional[Mapping[str, Sequence[float]]] = None) -> Dict:
+            ranges: Mapping[str, Sequence[float]]) -> Dict:
     """Everything the page shows: per finding its share, verdict words per point, Morris indices of its
-    indicator; the continuous outputs' indices."""
-    if ranges is None:
-        from shpbkit.sensitivity import FACTORS
-        ranges = {f: FACTORS[f]["levels"] for f in factors}
+    indicator; the continuous outputs' indices.  ``ranges``: each factor's levels (its range = min..max)."""
     outs = point_outputs(rows, factors)
     ids = list(dict.fromkeys(i for o in outs.values() for i in o["holds"]))
     names = {}

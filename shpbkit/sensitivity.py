@@ -137,7 +137,7 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
     wall = time.time() - t0
     rows_ = collect(runs_dir, jobs or len(os.sched_getaffinity(0)))
     from postprocess import sensitivity_report as SR
-    res = SR.analyse(rows_, pts, list(FACTORS))
+    res = SR.analyse(rows_, pts, list(FACTORS), {f: FACTORS[f]["levels"] for f in FACTORS})
     try:
         with open(os.path.join(runs_dir, "sweep.json")) as f:
             sw = json.load(f)
