@@ -79,3 +79,34 @@ def test_the_table_holds_every_point_and_row(tmp_path):
     lines = [ln for ln in open(p) if ln.strip() and not ln.startswith("#")]
     assert lines[0].split() == ["description", "v0", "sigma_r"] + list(S.FACTORS)
     assert len(lines) - 1 == len({S.point_name(x["values"]) for x in pts}) * len(S.ROWS)
+
+
+def test_analyse_end_to_end_finds_the_deciding_reading(tmp_path):
+    """Synthetic ensembles at every design point: E_kr grows with v0 only while mu_grain < 0.6.  The
+    analysis must find 'E_kr_v0' hinging on mu_grain alone, and write the page, figure and JSON."""
+    import json
+    import test_reproduction as TR
+    pts = S.design_points(4)
+    fs = list(S.FACTORS)
+    rows = []
+    for p in pts:
+        for name, v0, sr in S.ROWS:
+            for seed in (1, 2, 3):
+                r = TR.run(seed, v0=v0, sigma_r=sr)
+                r["params"].update(p["values"])
+                if p["values"]["mu_grain"] > 0.6:
+                    r["E_kr"] = 2.0 / v0
+                rows.append(r)
+    res = SR.analyse(rows, pts, fs, {f: S.FACTORS[f]["levels"] for f in fs})
+    f = res["findings"]["E_kr_v0"]
+    assert 0 < f["yes"] < f["points"]
+    assert SR.robustness(f, fs) == "hinges on mu_grain"
+    assert all(f["indices"][x]["mu_star"] == 0 for x in fs if x != "mu_grain")
+    assert res["findings"]["pulses"]["yes"] == res["findings"]["pulses"]["points"]
+    ctx = {"command": "./shpb sensitivity --quick", "trajectories": 4, "seeds": 3, "rows": S.ROWS,
+           "factors": S.FACTORS, "points": pts, "runs": len(rows), "wall": 1.0, "engine_cpu_s": 60.0, "result": res}
+    doc = SR.write_page(ctx, str(tmp_path / "sensitivity.md"), str(tmp_path / "fig"))
+    text = open(doc).read()
+    assert "hinges on mu_grain" in text and "![Morris indices](fig/morris.png)" in text
+    js = json.load(open(tmp_path / "fig" / "sensitivity.json"))
+    assert js["findings"]["E_kr_v0"]["robustness"] == "hinges on mu_grain"
