@@ -19,7 +19,7 @@ SOURCES = ("shpbkit/*.py", "shpbkit/engines/*.py", "shpbkit/calibration.json", "
 # batch and report tools: they choose and summarise runs, they do not compute one
 NOT_PHYSICS = {"shpbkit/sweep.py", "shpbkit/reproduce.py", "shpbkit/resolution.py", "shpbkit/bench.py",
                "shpbkit/crosscheck.py", "shpbkit/executors.py", "shpbkit/cli.py", "shpbkit/calibrate.py",
-               "shpbkit/table.py", "shpbkit/fingerprint.py", "yade_scripts/bench_step.py",
+               "shpbkit/table.py", "shpbkit/fingerprint.py", "shpbkit/sensitivity.py", "yade_scripts/bench_step.py",
                "yade_scripts/calibrate.py", "yade_scripts/calibrate_lattice.py"}
 _CACHE: dict = {}
 
