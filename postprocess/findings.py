@@ -10,8 +10,10 @@ own (tests/test_findings.py).
 Uncertainties.  Wherever a function takes ``y`` it also takes an optional ``se`` of the same
 length: the standard error of each ``y`` (``None`` entries = unknown, counted 0).  A row may carry
 ``KEY_se`` beside ``KEY`` (e.g. ``E_kr_se`` for an ensemble mean of E_kr); :func:`column` returns
-both.  A step between two neighbours counts as up or down only when it exceeds both the relative
-tolerance and ``z`` combined standard errors (default z = 2), so that noise is not called a trend.
+both.  A step between two neighbours counts as up or down only when it exceeds ``z`` combined
+standard errors of its own two ends (default z = 2), so that noise is not called a trend, and a
+relative floor of ``TREND_REL`` times the larger of its own two |y| (never of the whole series: a
+0.25 mJ -> 1 mJ step is a step even when the series ends at 2.7 J).
 
 Trend classes (:func:`trend`): ``increasing`` / ``decreasing`` (every step up / down),
 ``constant`` (no step counts), ``non-decreasing (k of m steps up, the others equal)``,
