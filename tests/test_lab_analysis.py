@@ -26,7 +26,7 @@ from postprocess.schema import read_result  # noqa: E402
 from postprocess.summary import DOC, summarize  # noqa: E402
 
 # the real record lives beside the checkout (CI clones the kit next to shared/)
-DATA = os.path.join(os.path.dirname(ROOT), "shared", "data", "lab", "hoppybar-pmma13")
+DATA = os.path.join(os.environ.get("SHPB_SHARED_DIR") or os.path.join(os.path.dirname(ROOT), "shared"), "data", "lab", "hoppybar-pmma13")  # SHPB_SHARED_DIR: the shared folder elsewhere (a worktree)
 US = 1e-6
 E, RHO = 200e9, 7850.0
 C0 = float(np.sqrt(E / RHO))

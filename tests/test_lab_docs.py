@@ -12,7 +12,7 @@ import subprocess
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.path.join(os.path.dirname(ROOT), "shared")
+SHARED = os.environ.get("SHPB_SHARED_DIR") or os.path.join(os.path.dirname(ROOT), "shared")  # elsewhere (a worktree): SHPB_SHARED_DIR
 DOC = os.path.join(ROOT, "docs", "lab-format.md")
 
 

@@ -19,7 +19,7 @@ from postprocess import lab  # noqa: E402
 from postprocess.lab import ImportOptions, LabRecordError, Source  # noqa: E402
 from postprocess.schema import PostprocessError, compare_files, read_result, validate  # noqa: E402
 
-DATA = os.path.join(os.path.dirname(ROOT), "shared", "data", "lab", "hoppybar-pmma13")
+DATA = os.path.join(os.environ.get("SHPB_SHARED_DIR") or os.path.join(os.path.dirname(ROOT), "shared"), "data", "lab", "hoppybar-pmma13")  # SHPB_SHARED_DIR: the shared folder elsewhere (a worktree)
 CH = [os.path.join(DATA, f"180303_171828_Ch{i}.csv") for i in range(1, 5)]
 META = os.path.join(DATA, "PMMA_13_Input.dat")
 EXAMPLE = os.path.join(ROOT, "examples", "lab", "example_gauges.csv")

@@ -159,3 +159,139 @@ def find_pulses(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, bars: BarDa
     return Pulses(incident_start=float(t_inc), reflected_start=out["reflected"],
                   transmitted_start=out["transmitted"], incident_duration=duration, threshold=fraction,
                   sources=src)
+
+
+# ================================================================================================
+# gauge distances from the pulse timing (docs/lab-format.md §3)
+# ================================================================================================
+TIMING_LEVEL = 0.2        # a pulse is found where |x| first exceeds this share of the largest pulse
+
+
+def _foot(t: np.ndarray, x: np.ndarray, a: int, b: int, fraction: float) -> Tuple[float, float, int]:
+    """(foot time, half-peak time, peak index) of the pulse whose peak is the largest |x| in
+    [a, b): the half-peak time is the first crossing of half that peak (interpolated), the foot
+    the last sample below ``fraction`` of the peak before it (the rule of
+    postprocess.waves.pulse_start)."""
+    y = np.abs(x[a:b])
+    k = int(np.argmax(y))
+    peak = float(y[k])
+    i_half = int(np.flatnonzero(y[:k + 1] >= 0.5 * peak)[0])
+    below = np.flatnonzero(y[:i_half] < fraction * peak)
+    i_lo = int(below[-1]) + 1 if below.size else 0
+    t_half = _crossing(t[a:b], y, 0.5 * peak, i_half)
+    return float(t[a + i_lo]), float(t_half), a + k
+
+
+@dataclass(frozen=True)
+class Timing:
+    """What the gauge distances follow from, at the gauges [s]: each pulse's foot (the rule of
+    --threshold) and its half-peak crossing, and the timing's resolution.  ``transmitted``
+    None: no transmitted pulse found.
+
+    2 L_i/c0 is the delay of the reflected pulse's half-peak crossing after the incident's (the
+    middle of each front: the reflected front is spread by its longer path and the specimen,
+    its foot is not a sharp mark); (L_i + L_t)/c0 is the transmitted foot's delay after the
+    incident foot, the specimen transit included (the transmitted front is aligned with the
+    incident front at the specimen: the first arrival through it)."""
+    incident: float
+    reflected: float
+    transmitted: Optional[float]
+    incident_half: float
+    reflected_half: float
+    jitter: float          # [s] noise on a crossing time: noise / slope of the front, both fronts
+    dt: float
+
+    @property
+    def rise_incident(self) -> float:
+        return self.incident_half - self.incident
+
+    @property
+    def rise_reflected(self) -> float:
+        return self.reflected_half - self.reflected
+
+    def L_i(self, c0: float) -> float:
+        return 0.5 * c0 * (self.reflected_half - self.incident_half)
+
+    def L_t(self, c0: float) -> Optional[float]:
+        if self.transmitted is None:
+            return None
+        return c0 * (self.transmitted - self.incident) - self.L_i(c0)
+
+    def resolution(self, c0: float) -> float:
+        """dL_i [m]: the half-peak crossings of two fronts of different rise times agree to half
+        the difference of the rise times, plus a tenth of the longer one, the noise and a sample
+        each."""
+        ri, rr = self.rise_incident, self.rise_reflected
+        return 0.5 * c0 * (0.5 * abs(rr - ri) + 0.1 * max(ri, rr) + self.jitter + 2 * self.dt)
+
+    def as_dict(self, c0: float) -> Dict[str, object]:
+        return {"incident_foot": self.incident, "reflected_foot": self.reflected,
+                "transmitted_foot": self.transmitted, "incident_half_peak": self.incident_half,
+                "reflected_half_peak": self.reflected_half,
+                "incident_gauge_to_face": self.L_i(c0), "transmitted_gauge_to_face": self.L_t(c0),
+                "resolution_incident_gauge_to_face": self.resolution(c0)}
+
+
+def pulse_timing(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, sigma_i: float, sigma_t: float,
+                 fraction: float = DEFAULT_THRESHOLD) -> Timing:
+    """The feet of the incident, reflected and transmitted pulses, found without any gauge
+    distance: the incident pulse is the incident gauge's first clear pulse, the reflected one
+    the next pulse on that gauge after the incident pulse has ended (|x| below 10 % of its
+    peak), the transmitted one the transmitted gauge's first clear pulse after the incident
+    foot.  A pulse is "clear" above 20 % of the incident peak and NOISE_FACTOR times the noise.
+    Raises LabRecordError naming what could not be found."""
+    dt = float(t[1] - t[0])
+    n = t.size
+    i0 = _first_rise(t, eps_i)
+    if i0 is None:
+        raise LabRecordError("no incident pulse found: the incident signal is flat; check the columns")
+    xi = np.abs(eps_i)
+    # the incident pulse: from its first rise to where it falls below 10 % of its peak
+    level = max(NOISE_FACTOR * sigma_i, TIMING_LEVEL * float(xi[i0:].max()))
+    first = i0 + int(np.flatnonzero(xi[i0:] >= level)[0])
+    j = first
+    peak_i = float(xi[first])
+    while j < n and xi[j] >= 0.1 * peak_i:      # walk over the incident pulse, following its peak
+        peak_i = max(peak_i, float(xi[j]))
+        j += 1
+    t_inc, h_inc, k_i = _foot(t, eps_i, i0, j, fraction)
+    peak_i = float(xi[k_i])
+    # the reflected pulse: the next clear pulse on the incident gauge, its sign free
+    lev_r = max(NOISE_FACTOR * sigma_i, TIMING_LEVEL * peak_i)
+    nxt = np.flatnonzero(xi[j:] >= lev_r)
+    if not nxt.size:
+        raise LabRecordError("the gauge distances cannot be found from the pulse timing: no reflected pulse "
+                             f"follows the incident one on the incident gauge (above {lev_r:.3g}); give "
+                             "--incident-gauge-to-face and --transmitted-gauge-to-face")
+    r0 = j + int(nxt[0])
+    # its extent: until it falls below 10 % of its own peak (its sign kept)
+    s = np.sign(eps_i[r0])
+    r1 = r0
+    pk = 0.0
+    while r1 < n and s * eps_i[r1] >= 0.1 * max(pk, lev_r):
+        pk = max(pk, float(s * eps_i[r1]))
+        r1 += 1
+    a = max(j, r0 - (r1 - r0) - int(round(2 * (h_inc - t_inc) / dt)) - 1)
+    # the reflected's foot: search back from its first clear sample over the quiet gap
+    t_ref, h_ref, k_r = _foot(t, np.where(np.sign(eps_i) == s, eps_i, 0.0), a, r1, fraction)
+    slope_i = 0.5 * peak_i / max(h_inc - t_inc, dt)
+    slope_r = 0.5 * abs(float(eps_i[k_r])) / max(h_ref - t_ref, dt)
+    jitter = sigma_i / slope_i + sigma_i / slope_r
+    # the transmitted pulse: the transmitted gauge's first clear pulse after the incident foot
+    k0 = int(np.searchsorted(t, t_inc))
+    xt = np.abs(eps_t)
+    big = float(xt[k0:].max()) if k0 < n else 0.0
+    lev_t = max(NOISE_FACTOR * sigma_t, TIMING_LEVEL * big)
+    hits = np.flatnonzero(xt[k0:] >= lev_t) if big > NOISE_FACTOR * sigma_t else np.zeros(0, int)
+    t_tr = None
+    if hits.size:
+        q0 = k0 + int(hits[0])
+        s = np.sign(eps_t[q0])
+        q1 = q0
+        pk = 0.0
+        while q1 < n and s * eps_t[q1] >= 0.1 * max(pk, lev_t):
+            pk = max(pk, float(s * eps_t[q1]))
+            q1 += 1
+        t_tr = _foot(t, np.where(np.sign(eps_t) == s, eps_t, 0.0), k0, q1, fraction)[0]
+    return Timing(incident=t_inc, reflected=t_ref, transmitted=t_tr, incident_half=h_inc, reflected_half=h_ref,
+                  jitter=float(jitter), dt=dt)

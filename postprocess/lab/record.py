@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import os
 from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Tuple
@@ -13,13 +14,14 @@ from ..schema import SCHEMA_VERSION, write_result
 from .common import (BARS, DEFAULT_THRESHOLD, DETECT_FRACTION, IMPORTER_VERSION, MAX_BAR_STRAIN, NOISE_FACTOR,
                      LabRecordError)
 from .metadata import CAL_FIELDS, Meta, _merge
-from .pulses import baseline_window, find_pulses
+from .pulses import _first_rise, baseline_window, find_pulses, pulse_timing
 from .scaling import BarData, Calibration
 from .signals import Source, load_signals
 from .windows import lab_windows
 from ..waves import AnalysisError
 
 DEFAULT_RATE_SPAN = (0.01, 0.03)   # true strain: the span labs quote the strain rate over
+MIN_SPECIMEN_SPEED = 300.0         # [m/s] a transmitted pulse later than l_s / this: a gauge distance is off
 
 
 # ================================================================================================
@@ -91,7 +93,9 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
                              "time in seconds (e.g. 2e-7)")
     span_kind, span = _rate_span(options)
     merged, sources = _merge(meta, values)
-    bars = BarData.from_values(merged)
+    gauge_keys = ("incident_gauge_to_face", "transmitted_gauge_to_face")
+    bars = BarData.from_values(merged, unknown_ok=gauge_keys)
+    unknown = [k for k in gauge_keys if math.isnan(getattr(bars, k))]
     cal = calibrations(merged)
     sig = load_signals(src)
     t = sig.time
@@ -113,8 +117,7 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
                                  "at least 16 are needed")
         base = {b: float(np.mean(raw[b][m])) for b in BARS}
         corrected = {b: raw[b] - base[b] for b in BARS}
-    sign = -1.0 if options.invert else 1.0
-    eps = {b: sign * cal[b].strain_per_unit * corrected[b] for b in BARS}
+    eps = {b: (-1.0 if options.invert else 1.0) * cal[b].strain_per_unit * corrected[b] for b in BARS}
     for b in BARS:   # volts read as strain, or a wrong factor: an elastic bar stays far below 1e-2
         peak = float(np.max(np.abs(eps[b]))) if eps[b].size else 0.0
         if not peak <= MAX_BAR_STRAIN:
@@ -128,17 +131,45 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
     else:
         n0 = max(16, t.size // 20)
         sigma = {b: 1.4826 * float(np.median(np.abs(eps[b][:n0] - np.median(eps[b][:n0])))) for b in BARS}
+    # the sign: a compression test's incident and transmitted pulses are compressive (negative
+    # in the kit's tension-positive convention); a bar whose pulse comes out tensile is flipped, and
+    # said so (docs/lab-format.md §2)
+    signs = bar_signs(t, eps["incident"], eps["transmitted"], sigma["incident"], sigma["transmitted"])
+    if options.invert and signs["incident"] < 0:
+        raise LabRecordError("--invert is given but the inverted incident pulse is tensile (positive): a "
+                             "compression test's incident pulse is compressive; drop --invert (the importer "
+                             "finds the sign from the incident pulse)")
+    for b in BARS:
+        if signs[b] < 0:
+            eps[b] = -eps[b]
+            notes.append(f"NOTE: the {b} pulse is compressive positive in the record (compression positive): "
+                         f"the {b} bar's signal is multiplied by -1 (the kit's bar strains are tension positive; "
+                         "a compression test's incident and transmitted pulses are compressive)")
+    # the gauge distances: from the pulse timing when unknown, checked against it when given
+    try:
+        timing = pulse_timing(t, eps["incident"], eps["transmitted"], sigma["incident"], sigma["transmitted"],
+                              options.threshold)
+    except LabRecordError as e:
+        if unknown:
+            raise
+        timing = None
+        notes.append(f"NOTE: the gauge distances could not be checked against the pulse timing ({e})")
+    gauge_source = {k: "given" for k in gauge_keys}
+    if timing is not None:
+        bars, more = _gauges_from_timing(bars, timing, unknown, merged)
+        notes += more
+        for k in unknown:
+            gauge_source[k] = "pulse timing"
+            sources[k] = "pulse timing (docs/lab-format.md §3)"
     manual = {"incident": options.incident_start, "reflected": options.reflected_start,
               "transmitted": options.transmitted_start}
     pulses = find_pulses(t, eps["incident"], eps["transmitted"], bars, sigma["incident"], sigma["transmitted"],
                          DETECT_FRACTION, manual)
     k = int(np.searchsorted(t, pulses.incident_start))
-    seg = eps["incident"][k:k + max(1, int(np.searchsorted(t, t[k] + (pulses.incident_duration or 0))) - k)]
-    if seg.size and float(seg[np.argmax(np.abs(seg))]) > 0:
-        notes.append("NOTE: the incident pulse is tensile (positive); in the kit's convention (tension positive) a "
-                     "compression test has a negative incident pulse: if your record has compression positive, "
-                     "import it with --invert")
     geometry = dict(bars.geometry_attrs())
+    for kname in gauge_keys:
+        geometry[f"{kname}_source"] = gauge_source[kname]
+    geometry["sign_incident"], geometry["sign_transmitted"] = float(signs["incident"]), float(signs["transmitted"])
     present = {"incident": True, "reflected": pulses.reflected_start is not None,
                "transmitted": pulses.transmitted_start is not None}
     for name in ("reflected", "transmitted"):
@@ -173,6 +204,9 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
     else:
         geometry["rate_span_time_start"], geometry["rate_span_time_end"] = span
     params = {**bars.geometry_attrs(), "invert": bool(options.invert), "samples": int(t.size),
+              **{f"{kname}_source": gauge_source[kname] for kname in gauge_keys},
+              "incident_sign_flipped": bool(signs["incident"] * (-1 if options.invert else 1) < 0),
+              "transmitted_sign_flipped": bool(signs["transmitted"] * (-1 if options.invert else 1) < 0),
               "sample_interval": float(t[1] - t[0]), "resampled": bool(sig.time_base.get("resampled")),
               "meta_file": meta.path if meta else None, "table": src.table}
     for b in BARS:
@@ -190,6 +224,9 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
                    "time_base": sig.time_base},
         "baseline": {"window": list(window) if window else None, "removed": base, "noise_strain": sigma},
         "invert": options.invert,
+        "sign": {b: ("flipped: compression positive in the record" if signs[b] < 0 else "as recorded")
+                 for b in BARS},
+        "timing": timing.as_dict(bars.c0) if timing is not None else None,
         "pulses": {kname: geometry.get(f"{kname}_start") for kname in starts},
         "detected_fronts": {"incident": pulses.incident_start, "reflected": pulses.reflected_start,
                             "transmitted": pulses.transmitted_start, "fraction": DETECT_FRACTION},
@@ -208,6 +245,93 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
     datasets = {"time": t, "bars/incident_gauge_strain": eps["incident"],
                 "bars/transmitted_gauge_strain": eps["transmitted"]}
     return LabRecord(datasets=datasets, attrs=attrs, geometry=geometry, notes=notes)
+
+
+def bar_signs(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, sigma_i: float,
+              sigma_t: float) -> Dict[str, float]:
+    """+1 (as recorded) or -1 (to be flipped) per bar: the incident bar's sign from its first
+    clear pulse (the incident pulse, compressive in a compression test: negative), the
+    transmitted bar's from its first clear pulse after the incident one (compressive too: a
+    specimen between the bars only pushes); a bar without a clear pulse follows the other."""
+    i0 = _first_rise(t, eps_i)
+    if i0 is None:
+        raise LabRecordError("no incident pulse found: the incident signal is flat; check the columns")
+    xi = np.abs(eps_i)
+    j = i0 + int(np.flatnonzero(xi[i0:] >= max(NOISE_FACTOR * sigma_i, 0.2 * float(xi[i0:].max())))[0])
+    e = j
+    while e < xi.size and xi[e] >= 0.1 * xi[j]:
+        e += 1
+    k = j + int(np.argmax(xi[j:e])) if e > j else j
+    out = {"incident": -1.0 if eps_i[k] > 0 else 1.0, "transmitted": None}
+    xt = np.abs(eps_t[i0:])
+    if xt.size and float(xt.max()) > NOISE_FACTOR * sigma_t:
+        q = int(np.flatnonzero(xt >= max(NOISE_FACTOR * sigma_t, 0.2 * float(xt.max())))[0])
+        e = q
+        while e < xt.size and xt[e] >= 0.1 * xt[q]:
+            e += 1
+        kk = i0 + q + int(np.argmax(xt[q:e])) if e > q else i0 + q
+        out["transmitted"] = -1.0 if eps_t[kk] > 0 else 1.0
+    if out["transmitted"] is None:
+        out["transmitted"] = out["incident"]
+    return out
+
+
+def _gauges_from_timing(bars: BarData, timing, unknown, merged):
+    """(bars with the unknown gauge distances from the timing, notes): given distances that
+    disagree with the timing beyond its resolution get a WARNING."""
+    c0 = bars.c0
+    notes: List[str] = []
+    res = timing.resolution(c0)
+    L_i, L_t = timing.L_i(c0), timing.L_t(c0)
+    rep = {}
+    if "incident_gauge_to_face" in unknown:
+        rep["incident_gauge_to_face"] = L_i
+        notes.append(f"NOTE: incident_gauge_to_face = {L_i:.4g} m from the pulse timing (not given): 2 L_i/c0 = "
+                     f"{(timing.reflected_half - timing.incident_half) * 1e6:.3f} us, the reflected pulse's "
+                     f"half-peak crossing after the incident's, c0 = {c0:.6g} m/s; resolution +-{res * 1e3:.2g} mm")
+    elif abs(bars.incident_gauge_to_face - L_i) > res:
+        notes.append(f"WARNING: incident_gauge_to_face = {bars.incident_gauge_to_face:.4g} m given, but the pulse "
+                     f"timing says {L_i:.4g} m (2 L_i/c0 = {(timing.reflected_half - timing.incident_half) * 1e6:.3f} "
+                     f"us at c0 = {c0:.6g} m/s; resolution +-{res * 1e3:.2g} mm): check the distance and c0")
+    Li_used = rep.get("incident_gauge_to_face", bars.incident_gauge_to_face)
+    if "transmitted_gauge_to_face" in unknown:
+        if L_t is None:
+            raise LabRecordError("transmitted_gauge_to_face is not given and no transmitted pulse was found to "
+                                 "time it: give --transmitted-gauge-to-face")
+        L_t = c0 * (timing.transmitted - timing.incident) - Li_used
+        if not L_t > 0:
+            raise LabRecordError(f"transmitted_gauge_to_face from the pulse timing is {L_t:.4g} m (the transmitted "
+                                 "pulse arrives too early): give --transmitted-gauge-to-face")
+        rep["transmitted_gauge_to_face"] = L_t
+        notes.append(f"NOTE: transmitted_gauge_to_face = {L_t:.4g} m from the pulse timing (not given): "
+                     f"(L_i + L_t)/c0 = {(timing.transmitted - timing.incident) * 1e6:.3f} us, the transmitted "
+                     "pulse's foot after the incident's; it includes the specimen transit (the transmitted front "
+                     "is aligned with the incident front at the specimen)")
+    elif timing.transmitted is not None:
+        transit = (timing.transmitted - timing.incident) - (Li_used + bars.transmitted_gauge_to_face) / c0
+        tol = 2.0 * res / c0
+        speed = bars.specimen_length / transit if transit > 0 else math.inf
+        if transit < -tol:
+            notes.append(f"WARNING: transmitted_gauge_to_face = {bars.transmitted_gauge_to_face:.4g} m given, but the "
+                         f"transmitted pulse arrives {-transit * 1e6:.3g} us before the geometry allows ((L_i + L_t)/c0 "
+                         f"with c0 = {c0:.6g} m/s); the timing says at most {c0 * (timing.transmitted - timing.incident) - Li_used:.4g} m: "
+                         "check the distance")
+        elif speed < MIN_SPECIMEN_SPEED:
+            notes.append(f"WARNING: transmitted_gauge_to_face = {bars.transmitted_gauge_to_face:.4g} m given, but the "
+                         f"transmitted pulse arrives {transit * 1e6:.3g} us after the geometry says, a specimen wave "
+                         f"speed of {speed:.3g} m/s (below {MIN_SPECIMEN_SPEED:g} m/s); the timing says "
+                         f"{c0 * (timing.transmitted - timing.incident) - Li_used:.4g} m with the specimen transit "
+                         "included: check the distance")
+    if rep:
+        import dataclasses
+        bars = dataclasses.replace(bars, **rep)
+        for bar in ("incident", "transmitted"):
+            Lb = getattr(bars, f"{bar}_bar_length")
+            if Lb is not None and Lb <= getattr(bars, f"{bar}_gauge_to_face"):
+                raise LabRecordError(f"{bar}_bar_length = {Lb!r} m is not allowed: expected more than the gauge's "
+                                     f"distance to the specimen face ({getattr(bars, f'{bar}_gauge_to_face'):.4g} m, "
+                                     "from the pulse timing)")
+    return bars, notes
 
 
 def _rate_span(options: "ImportOptions"):

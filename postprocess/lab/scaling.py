@@ -101,9 +101,11 @@ class BarData:
     transmitted_bar_length: Optional[float] = None
 
     @classmethod
-    def from_values(cls, v: Mapping[str, object]) -> "BarData":
+    def from_values(cls, v: Mapping[str, object], unknown_ok: tuple = ()) -> "BarData":
         """Resolve c0, density and E (two of them suffice; all three must agree to 1 %), the
-        areas from the diameters, and check every value; all missing fields in one message."""
+        areas from the diameters, and check every value; all missing fields in one message.
+        Fields named in ``unknown_ok`` (the gauge distances, which the pulse timing can give) may
+        be missing when nothing else is: they are then NaN, to be filled by the caller."""
         E, rho, c0 = (v.get(k) for k in ("bar_E", "bar_density", "c0"))
         for k in FIELDS:
             x = v.get(k)
@@ -115,14 +117,16 @@ class BarData:
         elif c0 is None and rho is None:
             missing.append("bar_density (--bar-density) or c0 (--c0)")
         if v.get("bar_diameter") is None and v.get("bar_area") is None:
-            missing.append("bar_diameter (--bar-diameter)")
-        for k in ("incident_gauge_to_face", "transmitted_gauge_to_face", "specimen_length"):
-            if v.get(k) is None:
-                missing.append(f"{k} (--{k.replace('_', '-')})")
+            missing.append("bar_diameter (--bar-diameter) or bar_area (--bar-area)")
+        if v.get("specimen_length") is None:
+            missing.append("specimen_length (--specimen-length)")
         if v.get("specimen_diameter") is None and v.get("specimen_area") is None:
-            missing.append("specimen_diameter (--specimen-diameter) or specimen_area")
-        if missing:
+            missing.append("specimen_diameter (--specimen-diameter) or specimen_area (--specimen-area)")
+        gauges = [k for k in ("incident_gauge_to_face", "transmitted_gauge_to_face") if v.get(k) is None]
+        if missing or any(k not in unknown_ok for k in gauges):
+            missing[1:1] = [f"{k} (--{k.replace('_', '-')})" for k in gauges]
             raise LabRecordError("missing bar/specimen data: " + "; ".join(missing) + " (command line or --meta)")
+        v = dict(v, **{k: math.nan for k in gauges})
         for k in FIELDS:
             x = v.get(k)
             if x is None:
@@ -130,11 +134,11 @@ class BarData:
             if k == "bar_poisson":
                 if not -1.0 < x < 0.5:
                     raise LabRecordError(f"bar_poisson = {x!r} is not allowed: expected a number in (-1, 0.5)")
-            elif not x > 0:
+            elif not x > 0 and not (k in gauges and math.isnan(x)):
                 raise LabRecordError(f"{k} = {x!r} is not allowed: expected a positive number (SI units)")
         for bar in ("incident", "transmitted"):
             Lb, Lg = v.get(f"{bar}_bar_length"), v.get(f"{bar}_gauge_to_face")
-            if Lb is not None and Lb <= Lg:
+            if Lb is not None and Lb <= Lg:   # (an unknown gauge distance, NaN, is checked once found)
                 raise LabRecordError(f"{bar}_bar_length = {Lb!r} m is not allowed: expected more than the gauge's "
                                      f"distance to the specimen face ({Lg!r} m)")
         if c0 is None:
@@ -143,6 +147,11 @@ class BarData:
             E = rho * c0 * c0
         if rho is None:
             rho = E / (c0 * c0)
+        if abs(math.sqrt(E / rho) - c0) > C0_RTOL * c0 and v.get("bar_density") is not None and \
+                abs(math.sqrt(E / (1e3 * rho)) - c0) <= C0_RTOL * c0:
+            raise LabRecordError(f"bar_density = {rho:.6g} kg/m^3 is not the density of a bar (c0 = {c0:.6g} m/s "
+                                 f"and E = {E:.6g} Pa give {E / c0 ** 2:.6g} kg/m^3): the value is in g/cm^3 "
+                                 f"(HopPyBar files label it kg/m^3); give --bar-density {1e3 * rho:.6g}")
         if abs(math.sqrt(E / rho) - c0) > C0_RTOL * c0:
             raise LabRecordError(f"bar data disagree: c0 = {c0:.6g} m/s but sqrt(E/rho) = {math.sqrt(E / rho):.6g} m/s "
                                  f"(E = {E:.6g} Pa, density = {rho:.6g} kg/m^3); give two of the three, or the "
