@@ -10,6 +10,7 @@ from .common import DEFAULT_THRESHOLD, THRESHOLD_HELP, LabRecordError
 from .metadata import FIELDS, read_meta
 from .record import ImportOptions, import_record
 from .signals import Source
+from .tables import is_hoppybar_raw
 
 
 # ================================================================================================
@@ -140,6 +141,10 @@ def cmd_import_lab(args) -> int:
         for bar, v in _two(getattr(args, name), name.replace("_", "-")).items():
             values[f"{bar}:{name}"] = v
     meta = read_meta(args.meta) if args.meta else None
+    raw_meta = None
+    if meta is None and args.table and is_hoppybar_raw(args.table):
+        meta = read_meta(args.table)       # a HopPyBar .raw holds the test's metadata in columns 1-2
+        raw_meta = f"NOTE: {args.table}: a HopPyBar .raw: its columns 1-2 are read as the metadata (--meta)"
     opts = ImportOptions(baseline_window=tuple(args.baseline_window) if args.baseline_window else None,
                          no_baseline=args.no_baseline, invert=args.invert, threshold=args.threshold,
                          incident_start=args.incident_start, reflected_start=args.reflected_start,
@@ -149,6 +154,8 @@ def cmd_import_lab(args) -> int:
     command = shlex.join(["shpb", "import-lab"] + sys.argv[2:]) if len(sys.argv) > 1 and \
         sys.argv[1] == "import-lab" else "shpb import-lab"
     rec = import_record(src, values, opts, meta=meta, command=command)
+    if raw_meta:
+        rec.notes.insert(0, raw_meta)
     out = rec.write(args.out)
     for n in rec.notes:
         sys.stderr.write(n + "\n")

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Tuple
 
 from .common import BARS, LabRecordError
-from .tables import read_text
+from .tables import _is_number, read_text
 
 
 # ================================================================================================
@@ -51,13 +51,17 @@ CAL_FIELDS = {
     "signal_units": ("text", "units of the signal: strain, microstrain, V or mV"),
     "strain_per_volt": ("-", "calibration factor: strain per volt at the recorder (replaces the bridge equation)"),
 }
+# read from HopPyBar files, not a calibration field of their own: the gain the bar was calibrated
+# with; the test's gain ("Incident/Reflected Bar Gain") converts the record (record.py)
+EXTRA_FIELDS = {"calibrated_gain": ("-", "amplifier gain of the bar's calibration")}
 _BAR = r"(?P<bar>incident|transmitted)(?:/reflected)?(?: bar)?"
 META_PATTERNS = [   # (regex on the normalised key, field); bar fields of either bar
     (r"(?:initial )?(?:sample|specimen) diameter", "specimen_diameter"),
     (r"(?:initial )?(?:sample|specimen) length", "specimen_length"),
     (r"(?:initial )?(?:sample|specimen) area", "specimen_area"),
     (_BAR + r" (?:calibrated )?gage factor", "gauge_factor"),
-    (_BAR + r" (?:calibrated )?gain", "gain"),
+    (_BAR + r" calibrated gain", "calibrated_gain"),   # the calibration's gain: used only without the test's
+    (_BAR + r" gain", "gain"),
     (_BAR + r" excitation(?: voltage)?", "excitation"),
     (_BAR + r" bridge(?: type)?", "bridge"),
     (_BAR + r" active arms", "active_arms"),
@@ -135,6 +139,8 @@ def read_meta(path: str) -> Meta:
         if not key:
             continue
         value = cells[1] if len(cells) > 1 else ""
+        if len(cells) > 2 and all(_is_number(c) or not c for c in cells[2:]) and any(cells[2:]):
+            cells = cells[:2]     # numbers beyond the value are samples (HopPyBar .raw: waveforms in columns 3-4)
         unit_col = cells[2] if len(cells) > 2 and cells[2] else None
         raw[key] = " ".join(c for c in cells[1:3] if c)
         if not value:
@@ -150,7 +156,7 @@ def read_meta(path: str) -> Meta:
                 m = re.fullmatch(pat, nk)
                 if m:
                     bar = m.groupdict().get("bar")
-                    if f in CAL_FIELDS:
+                    if f in CAL_FIELDS or f in EXTRA_FIELDS:
                         fieldname = f"{bar}:{f}"
                     elif f == "gauge_to_face":
                         fieldname = f"{bar}_gauge_to_face"
@@ -162,7 +168,7 @@ def read_meta(path: str) -> Meta:
         if fieldname is None:
             continue
         base = fieldname.split(":")[-1]
-        dim = (FIELDS.get(base) or CAL_FIELDS[base])[0]
+        dim = (FIELDS.get(base) or CAL_FIELDS.get(base) or EXTRA_FIELDS[base])[0]
         values.setdefault(fieldname, []).append((_to_si(value, unit, dim, where), key, ln))
     return Meta(path=path, values=values, raw=raw)
 

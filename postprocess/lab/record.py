@@ -93,6 +93,18 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
                              "time in seconds (e.g. 2e-7)")
     span_kind, span = _rate_span(options)
     merged, sources = _merge(meta, values)
+    gain_notes = []
+    for b in BARS:     # HopPyBar files: the test's gain converts the record, the calibration's only without it
+        cg = merged.pop(f"{b}:calibrated_gain", None)
+        src_cg = sources.pop(f"{b}:calibrated_gain", None)
+        if cg is None:
+            continue
+        if merged.get(f"{b}:gain") is None:
+            merged[f"{b}:gain"], sources[f"{b}:gain"] = cg, src_cg
+        elif abs(float(merged[f"{b}:gain"]) - float(cg)) > 1e-9 * abs(float(cg)):
+            gain_notes.append(f"NOTE: {b} bar: gain {merged[f'{b}:gain']:g} ({sources.get(f'{b}:gain')}) converts the "
+                              f"record; the calibration's gain {cg:g} ({src_cg}) differs and is not used (give --gain "
+                              "to choose)")
     gauge_keys = ("incident_gauge_to_face", "transmitted_gauge_to_face")
     bars = BarData.from_values(merged, unknown_ok=gauge_keys)
     unknown = [k for k in gauge_keys if math.isnan(getattr(bars, k))]
@@ -100,7 +112,7 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
     sig = load_signals(src)
     t = sig.time
     raw = {b: sig.bars[b] for b in BARS}
-    notes: List[str] = list(sig.notes)
+    notes: List[str] = list(sig.notes) + gain_notes
     if options.no_baseline:
         window, base = None, {b: 0.0 for b in BARS}
         corrected = raw
@@ -142,7 +154,7 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
     for b in BARS:
         if signs[b] < 0:
             eps[b] = -eps[b]
-            notes.append(f"NOTE: the {b} pulse is compressive positive in the record (compression positive): "
+            notes.append(f"NOTE: the {b} pulse is positive in the record (compression positive): "
                          f"the {b} bar's signal is multiplied by -1 (the kit's bar strains are tension positive; "
                          "a compression test's incident and transmitted pulses are compressive)")
     # the gauge distances: from the pulse timing when unknown, checked against it when given
@@ -179,6 +191,8 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
     for kname, v in manual.items():
         if v is not None:
             geometry[f"{kname}_start"], geometry[f"{kname}_start_source"] = float(v), "manual"
+    if pulses.incident_duration is not None:      # (the windows read it: a far-end reflection's bound)
+        geometry["incident_duration"] = float(pulses.incident_duration)
     try:
         win = lab_windows(t, eps["incident"], eps["transmitted"], geometry, fraction=options.threshold)
     except AnalysisError as e:      # a record too short for the windows: imported, the analysis will say why
@@ -286,7 +300,7 @@ def _gauges_from_timing(bars: BarData, timing, unknown, merged):
     rep = {}
     if "incident_gauge_to_face" in unknown:
         rep["incident_gauge_to_face"] = L_i
-        notes.append(f"NOTE: incident_gauge_to_face = {L_i:.4g} m from the pulse timing (not given): 2 L_i/c0 = "
+        notes.append(f"NOTE: incident_gauge_to_face = {L_i:.5g} m from the pulse timing (not given): 2 L_i/c0 = "
                      f"{(timing.reflected_half - timing.incident_half) * 1e6:.3f} us, the reflected pulse's "
                      f"half-peak crossing after the incident's, c0 = {c0:.6g} m/s; resolution +-{res * 1e3:.2g} mm")
     elif abs(bars.incident_gauge_to_face - L_i) > res:
@@ -303,7 +317,7 @@ def _gauges_from_timing(bars: BarData, timing, unknown, merged):
             raise LabRecordError(f"transmitted_gauge_to_face from the pulse timing is {L_t:.4g} m (the transmitted "
                                  "pulse arrives too early): give --transmitted-gauge-to-face")
         rep["transmitted_gauge_to_face"] = L_t
-        notes.append(f"NOTE: transmitted_gauge_to_face = {L_t:.4g} m from the pulse timing (not given): "
+        notes.append(f"NOTE: transmitted_gauge_to_face = {L_t:.5g} m from the pulse timing (not given): "
                      f"(L_i + L_t)/c0 = {(timing.transmitted - timing.incident) * 1e6:.3f} us, the transmitted "
                      "pulse's foot after the incident's; it includes the specimen transit (the transmitted front "
                      "is aligned with the incident front at the specimen)")

@@ -110,7 +110,7 @@ def _table_columns(tab: Table, src: Source, notes: List[str]) -> Tuple[Optional[
     else — for roles no header names — the numeric columns left over, in the order time,
     incident, transmitted, when exactly as many are left as roles are open (said in a note when
     the table has a header)."""
-    no_time = src.no_time_column
+    no_time = src.no_time_column or (tab.time_base is not None and src.time_col is None)
     jt = None if no_time or src.time_col is None else tab.index(src.time_col, "time")
     ji = [tab.index(c, "incident") for c in src.incident_cols]
     jr = [tab.index(c, "transmitted") for c in src.transmitted_cols]
@@ -132,7 +132,9 @@ def _table_columns(tab: Table, src: Source, notes: List[str]) -> Tuple[Optional[
         if len(rest) != len(open_roles):
             raise LabRecordError(f"{tab.path}: cannot tell which column is the {' and the '.join(open_roles)}: the "
                                  f"numeric columns are {', '.join(tab.label(j) for j in tab.numeric)}; give "
-                                 + ", ".join(f"--{r}-col" for r in open_roles))
+                                 + ", ".join(f"--{r}-col" for r in open_roles)
+                                 + (" (--time-col none with --sample-interval DT when the table has no time column)"
+                                    if "time" in open_roles else ""))
         for role, j in zip(open_roles, rest):
             if role == "time":
                 jt = j
@@ -200,6 +202,12 @@ def _time_base(tab: Table, jt: Optional[int], scale: float, src: Source, notes: 
     if n < 16:
         raise LabRecordError(f"{tab.path}: only {n} data rows; a record needs at least 16 samples")
     dt = src.sample_interval
+    if jt is None and tab.time_base is not None:       # HopPyBar .raw: t0 and dt in header rows
+        t0, dt0 = tab.time_base[0] * scale, tab.time_base[1] * scale
+        if dt is not None and abs(dt - dt0) > 1e-6 * dt0:
+            raise LabRecordError(f"--sample-interval {dt:.6g} s disagrees with {tab.path}'s header row: dt = "
+                                 f"{dt0:.6g} s; drop --sample-interval")
+        return t0 + dt0 * np.arange(n)
     if jt is None:
         notes.append(f"NOTE: {tab.path}: no time column: time base rebuilt as i * {dt:.6g} s (--sample-interval)")
         return dt * np.arange(n)

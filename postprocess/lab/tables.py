@@ -30,6 +30,7 @@ class Table:
     notes: List[str] = field(default_factory=list)    # what was noticed while reading (dropped rows ...)
     encoding: Optional[str] = None                     # text encoding used (None for workbooks)
     text_rows: Optional[List[str]] = None              # the data rows as text (text tables), for fast parsing
+    time_base: Optional[Tuple[float, float]] = None    # (t0, dt) from header rows (HopPyBar .raw), in file units
     split_char: Optional[str] = None                   # their delimiter (None: runs of blanks)
     _fast: Dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
@@ -314,6 +315,17 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
         h = split[first - 1]
         if all(j < len(h) and str(h[j]).strip() and not _is_number(h[j], dec_comma) for j in numeric):
             names = [str(c).strip() for c in h] + [""] * (ncols - len(h))
+    # HopPyBar's .raw: waveform columns whose first two rows are t0 and the sample interval (the
+    # same value in every waveform column, the second positive): header rows, not samples
+    time_base = None
+    if names and first + 2 < len(split) and all(re.search(r"waveform", names[j], re.I) for j in numeric):
+        r0, r1 = split[first], split[first + 1]
+        v0 = [float(r0[j].replace(",", ".") if dec_comma else r0[j]) for j in numeric]
+        v1 = [float(r1[j].replace(",", ".") if dec_comma else r1[j]) for j in numeric]
+        if len(set(v0)) == 1 and len(set(v1)) == 1 and v1[0] > 0:
+            time_base = (v0[0], v1[0])
+            notes.append(f"{path} lines {lines[first]}-{lines[first + 1]}: t0 = {v0[0]:.6g} and dt = {v1[0]:.6g} "
+                         "(HopPyBar .raw header rows, not samples): time = t0 + i dt")
     meta: Dict[str, str] = {}
     pre = first - (1 if names else 0)
     for i, r in enumerate(split):
@@ -324,11 +336,27 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
         if len(cells) >= 2 and not _is_number(cells[0]) and len(meta) < 100:
             meta[cells[0]] = " ".join(cells[1:])
     lazy = None in split
+    if time_base is not None:
+        first += 2
     return Table(path=path, rows=None if lazy else split[first:], lines=lines[first:], ncols=ncols, names=names,
                  text_rows=texts[first:len(split)] if delim != "xlsx" else None,
                  split_char=None if delim in ("xlsx", "whitespace") else split_char,
                  numeric=numeric, delimiter=delim, decimal_comma=dec_comma, metadata=meta, notes=notes,
-                 encoding=enc)
+                 encoding=enc, time_base=time_base)
+
+
+def is_hoppybar_raw(path: str) -> bool:
+    """True for a HopPyBar .raw file: tab separated, the first line's third and fourth cells name
+    the waveforms (``Incident/Reflected Waveform``, ``Transmitted Waveform``), the test's metadata
+    in columns 1-2."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    line = head.split(b"\n", 1)[0].decode("latin-1").rstrip("\r")
+    cells = line.split("\t")
+    return len(cells) >= 4 and all(re.search(r"waveform", c, re.I) for c in cells[2:4])
 
 
 def _xlsx_rows(path: str, sheet: Optional[str]):

@@ -62,11 +62,72 @@ def manual_starts(geom: Mapping) -> Dict[str, float]:
             if geom.get(f"{k}_start_source") == "manual" and f"{k}_start" in geom}
 
 
+TENSILE_LEVEL = 0.15      # a transmitted-gauge reading above this share of its compressive peak: a second arrival
+COMPRESSIVE_LEVEL = 0.2   # ... and the last reading below minus this share: where the pulse was still there
+
+
+def second_arrival(t: np.ndarray, g_t: np.ndarray, sl: Tuple[int, int],
+                   pulse_duration: Optional[float] = None) -> Optional[Tuple[float, float, float, str]]:
+    """The transmitted bar's far-end reflection inside the transmitted window ``sl`` (samples):
+    (bound, tensile time, last compressive time [s], how the bound was set) or None.
+
+    A specimen between the bars only pushes, so the transmitted pulse is compressive; a
+    tensile reading above TENSILE_LEVEL of its compressive peak (and 8 times the baseline noise)
+    is the free far end's reflection, inverted.  When the transmitted pulse lasted (between its
+    half-peak crossings) as long as the incident pulse (``pulse_duration``, less one rise time),
+    it had ended before the reflection came: the window closes at the reflection's foot (the
+    last reading below 3 % of the peak before the tension).  Otherwise (a shorter compression,
+    or no incident duration known) the reflection may have come while the pulse lasted, its
+    front cancelling the compression before it turns the gauge tensile: the window closes one
+    rise time (the transmitted front's, foot to 90 % of its peak) before the last reading still
+    below -COMPRESSIVE_LEVEL of the peak (conservative: a brittle specimen's unloading tail is
+    cut)."""
+    a, b = sl
+    x = np.asarray(g_t[a:b], dtype=float)
+    if x.size < 4:
+        return None
+    peak = float(-x.min())
+    n0 = max(16, g_t.size // 20)
+    noise = 1.4826 * float(np.median(np.abs(g_t[:n0] - np.median(g_t[:n0]))))
+    if not peak > 8.0 * noise or peak <= 0:
+        return None
+    k_peak = int(np.argmin(x))
+    pos = np.flatnonzero(x[k_peak:] > max(TENSILE_LEVEL * peak, 8.0 * noise))
+    if not pos.size:
+        return None
+    p = k_peak + int(pos[0])
+    comp = np.flatnonzero(x[:p] < -COMPRESSIVE_LEVEL * peak)
+    if not comp.size:
+        return None
+    last = int(comp[-1])
+    # the transmitted front's rise: foot (3 % of the peak) to the first reading of 90 % of it
+    i90 = int(np.flatnonzero(x <= -0.9 * peak)[0])
+    below = np.flatnonzero(-x[:i90] < 0.03 * peak)
+    foot = int(below[-1]) + 1 if below.size else 0
+    rise = i90 - foot
+    dt = float(t[1] - t[0])
+    half = np.flatnonzero(x[:p] <= -0.5 * peak)
+    width = (int(half[-1]) - int(half[0])) * dt if half.size else 0.0
+    if pulse_duration is not None and width >= float(pulse_duration) - rise * dt:
+        quiet = np.flatnonzero(x[:p] < 0.03 * peak)
+        bound = a + int(quiet[-1]) + 1 if quiet.size else a + p
+        how = "the reflection's foot (the transmitted pulse had ended: it lasted as long as the incident one)"
+    else:
+        bound = a + max(last - rise, i90 + 1)
+        how = ("one rise time before the last compression (the reflection may have come while the pulse lasted: it "
+               "was shorter than the incident one)")
+    return float(t[0] + bound * dt), float(t[a + p]), float(t[a + last]), how
+
+
 def lab_windows(t: np.ndarray, g_i: np.ndarray, g_t: np.ndarray, geom: Mapping, start: Optional[float] = None,
-                length: Optional[float] = None, fraction: float = W.DEFAULT_FRACTION) -> W.Windows:
+                length: Optional[float] = None, fraction: float = W.DEFAULT_FRACTION,
+                _bounded: Optional[str] = None) -> W.Windows:
     """The windows of a lab record (module docstring); ``t`` uniform.  ``start``/``length``
     [s] override the incident start and the window length (the summary's --pulse-start,
-    --window)."""
+    --window).  A second arrival on the transmitted gauge inside the window (the far-end
+    reflection, :func:`second_arrival`) closes the window before it, said in the notes; with
+    --window given it is only warned about."""
+    given_length = length is not None and _bounded is None
     c0 = float(geom["c0"])
     L_i = float(geom["incident_gauge_to_face"])
     L_t = float(geom["transmitted_gauge_to_face"])
@@ -79,6 +140,8 @@ def lab_windows(t: np.ndarray, g_i: np.ndarray, g_t: np.ndarray, geom: Mapping, 
     if length is None:
         length, note = window_length(geom)
         notes.append(note)
+    elif _bounded is not None:
+        notes.append(_bounded)
     else:
         notes.append(f"window length {float(length) * 1e6:.2f} us as given (--window)")
     w = W.find_windows(t, g_i, g_t, c0, L_i, L_t, start=start, length=length, fraction=fraction)
@@ -101,6 +164,27 @@ def lab_windows(t: np.ndarray, g_i: np.ndarray, g_t: np.ndarray, geom: Mapping, 
         notes.append(f"{k} window from the manual {k}_start {manual[k] * 1e6:.3f} us, moved by "
                      f"{(geo - a) * dt * 1e6:+.3f} us onto its geometric place")
         sl[k] = (a, b)
+    if _bounded is None:
+        hit = second_arrival(t, g_t, sl["transmitted"], geom.get("incident_duration"))
+        if hit is not None:
+            bound, t_pos, t_last, how = hit
+            new = (int(round((bound - t[0]) / dt)) - sl["transmitted"][0]) * dt - (w.transit if "transmitted" not in
+                                                                                 manual else 0.0)
+            what = (f"a second arrival at the transmitted gauge (the transmitted bar's far-end reflection: tension "
+                    f"at {t_pos * 1e6:.2f} us, which a specimen cannot give; compression last at {t_last * 1e6:.2f} us)")
+            if given_length:
+                notes.append(f"WARNING: the window (--window) holds {what}; a window ending before "
+                             f"{bound * 1e6:.2f} us at the transmitted gauge ({new * 1e6:.2f} us long) would not")
+            elif new < w.length:
+                if new <= 0:
+                    raise W.AnalysisError(f"the transmitted window holds {what}, before the pulse could be "
+                                          "analysed; give --window or --transmitted-bar-length")
+                lim = window_length(geom)
+                note = (f"window length {new * 1e6:.2f} us set by {what}: the window closes at {how}, at "
+                        f"{bound * 1e6:.2f} us at the transmitted gauge; the bars' limit "
+                        f"was {lim[0] * 1e6:.2f} us ({lim[1].split(' set by ')[-1].split(':')[0]}); give "
+                        "--transmitted-bar-length or --window to set it")
+                return lab_windows(t, g_i, g_t, geom, start=start, length=new, fraction=fraction, _bounded=note)
     tw = {k: (float(t[0] + a * dt), float(t[0] + b * dt)) for k, (a, b) in sl.items()}
     transit = w.transit if "transmitted" not in manual else 0.0
     return W.Windows(tw["incident"], tw["reflected"], tw["transmitted"], sl, w.length, w.shift_reflected,

@@ -1,0 +1,287 @@
+"""The frictions of importing other labs' records (issue 18), on records from the closed-form 1D
+wave model of tests/lab_wave_model.py (every distance, sign and arrival known) and on the real
+PMMA-13 record:
+
+* gauge distances found from the pulse timing when the record gives none, and a WARNING when
+  given ones disagree with it beyond its resolution;
+* the transmitted bar's far-end reflection inside the default window found and the window closed
+  before it, said so;
+* the sign found from the incident (and transmitted) pulse: a compression-positive record is
+  flipped, said so; --invert that would make the incident pulse tensile is refused;
+* HopPyBar's .raw (metadata in columns 1-2, waveforms in 3-4, t0 and dt in two header rows)
+  readable as the record and as --meta;
+* the messages the issue lists.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+
+import lab_wave_model as M  # noqa: E402
+from postprocess.analysis import analyze  # noqa: E402
+from postprocess.schema import read_result  # noqa: E402
+from postprocess.summary import summarize  # noqa: E402
+
+DATA = os.path.join(os.environ.get("SHPB_SHARED_DIR") or os.path.join(os.path.dirname(ROOT), "shared"),
+                    "data", "lab", "hoppybar-pmma13")
+DT = 0.5e-6
+STEP = M.C0 * DT             # distances in whole samples of travel: the shifts to the faces are exact
+
+
+def shpb(*args):
+    r = subprocess.run([os.path.join(ROOT, "shpb"), *map(str, args)], capture_output=True, text=True, timeout=300)
+    return r.returncode, r.stdout, r.stderr
+
+
+def imported(tmp_path, rec, *args, name="r"):
+    """Write the model record as a CSV, import it with the model's bar data plus ``args``;
+    (result file, stderr)."""
+    p = M.write_csv(str(tmp_path / f"{name}.csv"), *rec)
+    out = tmp_path / f"{name}.h5"
+    rc, _, err = shpb("import-lab", p, "--no-baseline", *args, "--out", out)
+    assert rc == 0, err
+    return str(out), err
+
+
+def summary(path, dispersion="auto", length=None):
+    r = read_result(path)
+    return summarize(r, analyze(r, dispersion=dispersion, length=length))
+
+
+def refused(*args):
+    rc, out, err = shpb(*args)
+    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err, (rc, err)
+    return err
+
+
+# ------------------------------------------------------------------------------------------------
+# 1. gauge distances from the pulse timing
+# ------------------------------------------------------------------------------------------------
+L_I, L_T = 400 * STEP, 500 * STEP           # 1.009 m, 1.262 m
+
+
+def test_unknown_gauge_distances_come_from_the_timing(tmp_path):
+    """No distance given: 2 L_i/c0 is the reflected front's delay (half-peak crossings), (L_i + L_t)/c0
+    the transmitted foot's delay, the 2 us specimen transit included; the file and the import say
+    where they came from, and the stresses are the closed-form ones."""
+    out, err = imported(tmp_path, M.record(L_I, L_T, dt=DT), *M.bar_args())
+    g = read_result(out)["geometry"]
+    np.testing.assert_allclose(g["incident_gauge_to_face"], L_I, atol=0.2 * STEP)
+    np.testing.assert_allclose(g["transmitted_gauge_to_face"], L_T + M.C0 * 2e-6, atol=2 * STEP)
+    assert g["incident_gauge_to_face_source"] == g["transmitted_gauge_to_face_source"] == "pulse timing"
+    p = json.loads(read_result(out)["attrs"]["params"])
+    assert p["incident_gauge_to_face_source"] == "pulse timing"
+    assert f"incident_gauge_to_face = {g['incident_gauge_to_face']:.5g} m from the pulse timing (not given)" in err
+    assert "transmitted_gauge_to_face" in err and "specimen transit" in err and "WARNING" not in err
+    s = summary(out)
+    np.testing.assert_allclose(s["sigma_front_face_max"], M.EF * 2e-4 / M.A_S, rtol=0.01)
+    np.testing.assert_allclose(s["sigma_back_face_max"], M.EF * 2e-4 / M.A_S, rtol=0.01)
+
+
+def test_given_distances_that_disagree_with_the_timing_warn(tmp_path):
+    """The issue's large-bar case: the timing says 2.404 / 2.851 m, 2.45 / 2.45 m were guessed."""
+    rec = M.record(2.404, 2.851, dt=1e-6)
+    _, err = imported(tmp_path, rec, *M.bar_args(2.45, 2.45), name="guess")
+    assert "WARNING: incident_gauge_to_face = 2.45 m given, but the pulse timing says 2.404 m" in err
+    assert "WARNING: transmitted_gauge_to_face = 2.45 m given" in err
+    _, err = imported(tmp_path, rec, *M.bar_args(2.404, 2.851), name="right")
+    assert "WARNING" not in err
+    _, err = imported(tmp_path, rec, *M.bar_args(2.404, 3.3), name="late")      # arrives before it could
+    assert "WARNING: transmitted_gauge_to_face = 3.3 m given, but the transmitted pulse arrives" in err
+
+
+def test_real_record_distances_agree_with_its_timing(tmp_path):
+    """PMMA-13 gives 102.02 / 101.35 mm: the timing agrees (no WARNING), 2 L_i/c0 within 1 %."""
+    ch = [os.path.join(DATA, f"180303_171828_Ch{i}.csv") for i in range(1, 5)]
+    out = tmp_path / "p.h5"
+    rc, _, err = shpb("import-lab", "--incident-file", ch[0], "--incident-file", ch[1], "--transmitted-file", ch[2],
+                      "--transmitted-file", ch[3], "--meta", os.path.join(DATA, "PMMA_13_Input.dat"), "--bridge",
+                      "half", "--out", out)
+    assert rc == 0, err
+    assert "WARNING" not in err and "multiplied by -1" not in err     # compression is negative voltage there
+    timing = json.loads(read_result(str(out))["attrs"]["lab"])["timing"]
+    np.testing.assert_allclose(timing["incident_gauge_to_face"], 0.10202, rtol=0.01)
+
+
+def test_unknown_distances_without_a_reflected_pulse_are_refused(tmp_path):
+    rec = M.record(L_I, L_T, dt=DT, amp={"incident": -5e-4, "reflected": 0.0, "transmitted": -5e-4})
+    p = M.write_csv(str(tmp_path / "n.csv"), *rec)
+    err = refused("import-lab", p, *M.bar_args(), "--out", tmp_path / "n.h5")
+    assert "no reflected pulse" in err and "--incident-gauge-to-face" in err
+    assert not (tmp_path / "n.h5").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# 2. the transmitted bar's far-end reflection
+# ------------------------------------------------------------------------------------------------
+def test_far_end_reflection_closes_the_window(tmp_path):
+    """Transmitted gauge past mid-bar, the bar's length not given: the default window (2 L_i/c0 =
+    2 L_t/c0 = 396 us) would hold the reflection (tension) 200 us after the transmitted front.  The
+    pulse (100 us) has ended by then: the window closes at the reflection's foot, the back face never
+    reads tension, and the window is the one the bar's length would give."""
+    L, Lb = 400 * STEP, 400 * STEP + 0.5 * M.C0 * 200e-6
+    rec = M.record(L, L, L_bar_t=Lb, dt=DT)
+    out, err = imported(tmp_path, rec, *M.bar_args(L, L))
+    assert "second arrival at the transmitted gauge" in err and "far-end reflection" in err
+    s = summary(out)
+    assert "far-end reflection" in s["window_limit"]
+    arrival = (2 * L) / M.C0 + 2e-6 + 200e-6                          # the reflection's foot at the gauge
+    end = s["transmitted_window_start"] + s["window_length"] + s["transit"]     # [start, end) at the gauge
+    assert arrival - 2 * DT <= end <= arrival + DT + 1e-12
+    r = read_result(out)
+    a = analyze(r)
+    back = a["response"]["stresses"]["sigma = P2 / A_SA"][a["response"]["mask"]]
+    assert back.min() > -0.01 * back.max()                            # no tension: the reflection is out
+    np.testing.assert_allclose(back.max(), M.EF * 2e-4 / M.A_S, rtol=1e-3)
+    out2, _ = imported(tmp_path, rec, *M.bar_args(L, L), "--transmitted-bar-length", repr(Lb), name="known")
+    s2 = summary(out2)            # the bar's length gives 2 (L_bar,t - L_t)/c0 from the window's opening
+    assert s2["window_length"] == pytest.approx(2 * (Lb - L) / M.C0, abs=DT) and s2["window_length"] <= s["window_length"]
+
+
+def test_far_end_reflection_while_the_pulse_lasts(tmp_path):
+    """The reflection arrives 50 us after the front, inside the 100 us pulse: it cancels the
+    compression before the gauge turns tensile.  The window closes before the reflection arrived."""
+    L, Lb = 400 * STEP, 400 * STEP + 0.5 * M.C0 * 50e-6
+    out, err = imported(tmp_path, M.record(L, L, L_bar_t=Lb, dt=DT), *M.bar_args(L, L))
+    assert "far-end reflection" in err and "while the pulse lasted" in err
+    s = summary(out)
+    arrival = (2 * L) / M.C0 + 2e-6 + 50e-6
+    assert s["transmitted_window_start"] + s["window_length"] + s["transit"] <= arrival + DT + 1e-12
+    a = analyze(read_result(out))
+    back = a["response"]["stresses"]["sigma = P2 / A_SA"][a["response"]["mask"]]
+    np.testing.assert_allclose(back.max(), M.EF * 2e-4 / M.A_S, rtol=1e-3)
+    assert back.min() > -0.01 * back.max()
+
+
+def test_a_given_window_holding_the_reflection_is_warned_about(tmp_path):
+    L, Lb = 400 * STEP, 400 * STEP + 0.5 * M.C0 * 200e-6
+    out, _ = imported(tmp_path, M.record(L, L, L_bar_t=Lb, dt=DT), *M.bar_args(L, L))
+    s = summary(out, length=390e-6)
+    assert s["window_length"] == pytest.approx(390e-6, abs=DT)
+    assert any(n.startswith("WARNING: the window (--window) holds a second arrival") for n in s["notes"])
+
+
+# ------------------------------------------------------------------------------------------------
+# 3. the sign from the incident pulse
+# ------------------------------------------------------------------------------------------------
+def test_compression_positive_record_is_flipped_and_said(tmp_path):
+    rec = M.record(L_I, L_T, dt=DT)
+    ref, _ = imported(tmp_path, rec, *M.bar_args(L_I, L_T), name="neg")
+    flip = M.record(L_I, L_T, dt=DT, sign=-1.0)
+    out, err = imported(tmp_path, flip, *M.bar_args(L_I, L_T), name="pos")
+    for bar in ("incident", "transmitted"):
+        assert f"NOTE: the {bar} pulse is positive in the record (compression positive)" in err
+    p = json.loads(read_result(out)["attrs"]["params"])
+    assert p["incident_sign_flipped"] and p["transmitted_sign_flipped"]
+    s, s0 = summary(out), summary(ref)
+    assert s["sigma_max"] == s0["sigma_max"] and s["sigma_max"] > 100e6
+    assert not json.loads(read_result(ref)["attrs"]["params"])["incident_sign_flipped"]
+
+
+def test_transmitted_bar_of_the_other_polarity_is_flipped_alone(tmp_path):
+    t, i, tr = M.record(L_I, L_T, dt=DT)
+    out, err = imported(tmp_path, (t, i, -tr), *M.bar_args(L_I, L_T))
+    assert "the transmitted pulse is positive in the record" in err and "the incident pulse is positive" not in err
+    np.testing.assert_allclose(summary(out)["sigma_back_face_max"], M.EF * 2e-4 / M.A_S, rtol=1e-3)
+
+
+def test_invert_that_makes_the_incident_pulse_tensile_is_refused(tmp_path):
+    p = M.write_csv(str(tmp_path / "a.csv"), *M.record(L_I, L_T, dt=DT))
+    err = refused("import-lab", p, *M.bar_args(L_I, L_T), "--invert", "--out", tmp_path / "a.h5")
+    assert "--invert" in err and "tensile" in err and not (tmp_path / "a.h5").exists()
+    q = M.write_csv(str(tmp_path / "b.csv"), *M.record(L_I, L_T, dt=DT, sign=-1.0))
+    rc, _, err = shpb("import-lab", q, *M.bar_args(L_I, L_T), "--invert", "--out", tmp_path / "b.h5")
+    assert rc == 0 and "multiplied by -1" not in err                  # --invert did it, as asked
+
+
+# ------------------------------------------------------------------------------------------------
+# 6, 7. HopPyBar's .raw
+# ------------------------------------------------------------------------------------------------
+def _raw_closed_form():
+    b = M.RAW_BAR
+    EF = b["E"] * np.pi * b["d"] ** 2 / 4
+    return EF * 2e-4 / (np.pi * b["d_s"] ** 2 / 4)
+
+
+def test_hoppybar_raw_is_the_record_and_its_metadata(tmp_path):
+    raw, t, ei, et = M.raw_record(str(tmp_path / "cu.raw"))
+    out = tmp_path / "cu.h5"
+    rc, _, err = shpb("import-lab", raw, "--bridge", "half", "--bar-density", "4416", "--out", out)
+    assert rc == 0, err
+    assert "HopPyBar .raw header rows, not samples" in err and "columns 1-2 are read as the metadata" in err
+    r = read_result(str(out))
+    assert r["time"].size == 5000                                      # not 5002
+    np.testing.assert_allclose(r["time"][0], -50e-6, rtol=1e-12)      # t0, not 0
+    np.testing.assert_allclose(np.diff(r["time"]), 1e-7, rtol=1e-9)
+    g = r["geometry"]
+    np.testing.assert_allclose([g["incident_gauge_to_face"], g["transmitted_gauge_to_face"], g["specimen_length"],
+                                g["c0"]], [0.381, 0.381, 3.204e-3, 4974.964141], rtol=1e-9)
+    cal = json.loads(r["attrs"]["lab"])["calibration"]
+    assert cal["transmitted"]["gain"] == 200.0                         # the test's gain, not the calibration's 500
+    assert "the calibration's gain 500" in err
+    np.testing.assert_allclose(r["bars/incident_gauge_strain"], ei, atol=2e-7)     # flipped, tension positive
+    s = summary(str(out), dispersion="shift")
+    np.testing.assert_allclose(s["sigma_back_face_max"], _raw_closed_form(), rtol=0.005)
+
+
+def test_hoppybar_raw_as_meta_beside_another_table(tmp_path):
+    raw, t, ei, et = M.raw_record(str(tmp_path / "cu.raw"))
+    b = M.RAW_BAR
+    csv = M.write_csv(str(tmp_path / "cu.csv"), t, -M.volts(ei, 0), -M.volts(et, 1))
+    out = tmp_path / "m.h5"
+    rc, _, err = shpb("import-lab", csv, "--meta", raw, "--bridge", "half", "--bar-density", "4416", "--out", out)
+    assert rc == 0, err
+    g = read_result(str(out))["geometry"]
+    np.testing.assert_allclose([g["bar_E"], g["bar_diameter"], g["specimen_diameter"]], [b["E"], b["d"], b["d_s"]],
+                               rtol=1e-9)
+
+
+def test_hoppybar_density_label_is_named(tmp_path):
+    raw, *_ = M.raw_record(str(tmp_path / "cu.raw"))
+    err = refused("import-lab", raw, "--bridge", "half", "--out", tmp_path / "x.h5")
+    assert "bar_density = 4.416 kg/m^3" in err and "--bar-density 4416" in err
+
+
+def test_sample_interval_against_the_raw_header(tmp_path):
+    raw, *_ = M.raw_record(str(tmp_path / "cu.raw"))
+    err = refused("import-lab", raw, "--bridge", "half", "--bar-density", "4416", "--sample-interval", "2e-7",
+                  "--out", tmp_path / "x.h5")
+    assert "--sample-interval 2e-07 s disagrees" in err and "dt = 1e-07 s" in err
+
+
+# ------------------------------------------------------------------------------------------------
+# 8. messages
+# ------------------------------------------------------------------------------------------------
+def test_time_column_message_names_none(tmp_path):
+    p = tmp_path / "four.csv"
+    t, i, tr = M.record(L_I, L_T, dt=DT)
+    p.write_text("".join(f"{a:.9e},{b:.9e},{c:.9e},{c:.9e}\n" for a, b, c in zip(t, i, tr)))
+    err = refused("import-lab", p, *M.bar_args(L_I, L_T), "--out", tmp_path / "x.h5")
+    assert "cannot tell which column is the time" in err and "--time-col none" in err
+
+
+def test_missing_message_accepts_bar_area(tmp_path):
+    p = M.write_csv(str(tmp_path / "a.csv"), *M.record(L_I, L_T, dt=DT))
+    base = [a for a in M.bar_args(L_I, L_T) if a not in ("--bar-diameter", repr(M.D_BAR))]
+    rc, _, err = shpb("import-lab", p, *base, "--bar-area", "3.1e-4", "--out", tmp_path / "x.h5")   # complete
+    assert rc == 0, err
+    err = refused("import-lab", p, *[a for a in base if a not in ("--specimen-length", repr(M.L_S))],
+                  "--bar-area", "3.1e-4", "--out", tmp_path / "x.h5")
+    assert "missing bar/specimen data: specimen_length" in err and "bar_diameter" not in err
+    err = refused("import-lab", p, *[a for a in base if a not in ("--specimen-length", repr(M.L_S))],
+                  "--out", tmp_path / "x.h5")
+    assert "bar_diameter (--bar-diameter) or bar_area (--bar-area)" in err
+
+
+def test_docs_state_the_bridge_of_hoppybar_and_the_conventions():
+    doc = open(os.path.join(ROOT, "docs", "lab-format.md"), encoding="utf-8").read()
+    assert "(2/GF)" in doc and "half bridge" in doc
+    assert "found from the pulse timing" in doc and "far-end reflection" in doc and "multiplied by -1" in doc
+    assert ".raw" in doc and "t0" in doc
