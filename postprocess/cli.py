@@ -28,6 +28,14 @@ def _analysis_options(p: argparse.ArgumentParser) -> None:
                         "smallest limit the bars set, named in the notes, docs/lab-format.md)")
     g.add_argument("--threshold", type=float, default=DEFAULT_FRACTION, metavar="FRACTION",
                    help=THRESHOLD_HELP)   # one meaning in every subcommand (import-lab too)
+    lab = p.add_argument_group("lab records (override what import-lab stored; docs/lab-format.md §8)")
+    lab.add_argument("--rate-span", nargs=2, type=float, metavar=("EPS0", "EPS1"),
+                     help="average the strain rate over this span of true strain (default: 25-75 %% of the true "
+                          "strain at the three-wave peak stress, a span brittle specimens reach too)")
+    lab.add_argument("--rate-span-time", nargs=2, type=float, metavar=("T0", "T1"),
+                     help="average the strain rate over this time span at the specimen faces [s] instead")
+    lab.add_argument("--peak-smoothing", type=float, metavar="SECONDS",
+                     help="also report the stress peaks after a centred moving average over this time [s]")
 
 
 def load_analysis(path: str, args):
@@ -35,6 +43,16 @@ def load_analysis(path: str, args):
     from .analysis import analyze
     from .schema import read_result
     result = read_result(path)
+    lab = {k: getattr(args, k, None) for k in ("rate_span", "rate_span_time", "peak_smoothing")}
+    if any(v is not None for v in lab.values()):
+        from .lab.common import LabRecordError
+        from .lab.record import analysis_overrides
+        if result["attrs"].get("source") != "lab":
+            given = ", ".join("--" + k.replace("_", "-") for k, v in lab.items() if v is not None)
+            raise LabRecordError(f"{given}: for lab records (source 'lab'); {path} is a simulation "
+                                 f"(source {result['attrs'].get('source')!r})")
+        result["geometry"] = analysis_overrides(result["geometry"], **{k: tuple(v) if isinstance(v, list) else v
+                                                                           for k, v in lab.items()})
     return result, analyze(result, dispersion=args.dispersion, start=args.pulse_start,
                            length=args.window, fraction=args.threshold)
 

@@ -115,7 +115,8 @@ def pmma13(tmp_path_factory):
 @pytest.mark.parametrize("case", [0, 1], ids=["pochhammer", "no-correction"])
 def test_pmma13_matches_hoppybar_within_1_percent(pmma13, case):
     out, env, _ = pmma13
-    rc, so, err = shpb("summary", out, "--compact", *(["--dispersion", "shift"] if case else []), env=env)
+    rc, so, err = shpb("summary", out, "--compact", "--rate-span", "0.01", "0.03",      # HopPyBar's span, given
+                       *(["--dispersion", "shift"] if case else []), env=env)
     assert rc == 0, err
     s = json.loads(so)
     assert s["dispersion"] == ("pochhammer" if case == 0 else "shift")
@@ -231,11 +232,21 @@ def test_strain_rate_over_a_stated_span(tmp_path):
     def mean_true(r, a, b):
         ea, eb = 1 - np.exp(-a), 1 - np.exp(-b)
         return r * (b - a) / (eb - ea)
+    e_pk = -np.log1p(-s["strain_at_sigma_max"])               # the default span: 25-75 % of the strain at the peak
+    np.testing.assert_allclose(s["rate_span"], [0.25 * e_pk, 0.75 * e_pk], rtol=1e-12)
+    assert "25-75 %" in s["rate_span_kind"] and s["rate_span_units"] == "1"
+    np.testing.assert_allclose(s["strain_rate_true_reflected_mean"],          # (the strain at a flat peak is
+                               mean_true(2 * C0 * 3e-4 / L_S, 0.25 * e_pk, 0.75 * e_pk), rtol=0.02)  # early: ramp)
+    out, _ = imported(tmp_path, p, vals, "--rate-span", "0.01", "0.03", name="a.h5")
+    s = summary_of(out)
     np.testing.assert_allclose(s["strain_rate_true_reflected_mean"], mean_true(2 * C0 * 3e-4 / L_S, 0.01, 0.03),
                                rtol=0.002)
     np.testing.assert_allclose(s["strain_rate_true_3wave_mean"], mean_true(C0 * 6.5e-4 / L_S, 0.01, 0.03),
                                rtol=0.002)
-    assert s["rate_span"] == [0.01, 0.03] and s["rate_span_units"] == "1"
+    assert s["rate_span"] == [0.01, 0.03] and s["rate_span_units"] == "1" and s["rate_span_kind"] == "true strain"
+    s_cli = summary_of(imported(tmp_path, p, vals, name="d.h5")[0], "--rate-span", "0.01", "0.03")
+    assert s_cli["strain_rate_true_reflected_mean"] == s["strain_rate_true_reflected_mean"]   # summary option
+    assert s_cli["rate_span"] == [0.01, 0.03]
     out, _ = imported(tmp_path, p, vals, "--rate-span", "0.02", "0.04", name="b.h5")
     s2 = summary_of(out)
     np.testing.assert_allclose(s2["strain_rate_true_reflected_mean"], mean_true(2 * C0 * 3e-4 / L_S, 0.02, 0.04),

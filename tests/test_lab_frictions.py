@@ -285,3 +285,45 @@ def test_docs_state_the_bridge_of_hoppybar_and_the_conventions():
     assert "(2/GF)" in doc and "half bridge" in doc
     assert "found from the pulse timing" in doc and "far-end reflection" in doc and "multiplied by -1" in doc
     assert ".raw" in doc and "t0" in doc
+
+
+# ------------------------------------------------------------------------------------------------
+# 5. strain-rate span: a default a brittle specimen reaches; the options on summary
+# ------------------------------------------------------------------------------------------------
+def test_default_rate_span_works_for_a_brittle_specimen(tmp_path):
+    """A stiff, brittle-like response: reflected 1e-5 (rate 2 c0 eps_r / l_s = 20 /s) reaches only
+    ~0.2 % strain: 1-3 % is never reached (null, said), the default span (25-75 % of the strain at
+    the peak) gives the plateau rate."""
+    amp = {"incident": -5e-4, "reflected": 1e-5, "transmitted": -4.9e-4}
+    out, _ = imported(tmp_path, M.record(L_I, L_T, dt=DT, amp=amp), *M.bar_args(L_I, L_T))
+    rc, so, err = shpb("summary", out, "--compact", "--rate-span", "0.01", "0.03")
+    assert rc == 0, err
+    s13 = json.loads(so)
+    assert s13["strain_rate_true_reflected_mean"] is None
+    assert any("is not reached" in n for n in s13["lab_notes"])
+    s = summary(out)
+    assert "the default" in s["rate_span_kind"] and 0 < s["rate_span"][0] < s["rate_span"][1] < 0.003
+    r = 2 * M.C0 * 1e-5 / M.L_S
+    np.testing.assert_allclose(s["strain_rate_true_reflected_mean"], r, rtol=0.02)
+    assert any("strain_rate_mean is the strain at the peak over the time from the window's opening" in n
+               for n in s["lab_notes"])
+
+
+def test_analysis_options_on_a_simulation_are_refused(tmp_path):
+    """--rate-span & co. are lab options: on a file that is not a lab record they are refused, not
+    ignored (the refusal comes before anything else is read of the file)."""
+    from postprocess import cli
+
+    class Args:
+        rate_span, rate_span_time, peak_smoothing = [0.01, 0.03], None, None
+
+    class Fake(dict):
+        pass
+    import postprocess.schema as schema
+    orig = schema.read_result
+    schema.read_result = lambda path: Fake(attrs={"source": "simulation"}, geometry={})
+    try:
+        with pytest.raises(Exception, match=r"--rate-span: for lab records \(source 'lab'\)"):
+            cli.load_analysis("sim.h5", Args())
+    finally:
+        schema.read_result = orig

@@ -20,7 +20,6 @@ from .signals import Source, load_signals
 from .windows import lab_windows
 from ..waves import AnalysisError
 
-DEFAULT_RATE_SPAN = (0.01, 0.03)   # true strain: the span labs quote the strain rate over
 MIN_SPECIMEN_SPEED = 300.0         # [m/s] a transmitted pulse later than l_s / this: a gauge distance is off
 
 
@@ -215,7 +214,7 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
         geometry["peak_smoothing"] = float(options.peak_smoothing)
     if span_kind == "strain":
         geometry["rate_span_strain_start"], geometry["rate_span_strain_end"] = span
-    else:
+    elif span_kind == "time":
         geometry["rate_span_time_start"], geometry["rate_span_time_end"] = span
     params = {**bars.geometry_attrs(), "invert": bool(options.invert), "samples": int(t.size),
               **{f"{kname}_source": gauge_source[kname] for kname in gauge_keys},
@@ -348,8 +347,27 @@ def _gauges_from_timing(bars: BarData, timing, unknown, merged):
     return bars, notes
 
 
+def analysis_overrides(geometry: Mapping, rate_span=None, rate_span_time=None, peak_smoothing=None) -> Dict:
+    """The /geometry of a lab record with the summary's/report's --rate-span, --rate-span-time,
+    --peak-smoothing in place of what the import stored (checked as import-lab checks them)."""
+    g = dict(geometry)
+    opts = ImportOptions(rate_span=rate_span, rate_span_time=rate_span_time, peak_smoothing=peak_smoothing)
+    if peak_smoothing is not None:
+        if not (isinstance(peak_smoothing, (int, float)) and peak_smoothing > 0):
+            raise LabRecordError(f"--peak-smoothing {peak_smoothing!r} is not allowed: expected a positive time in "
+                                 "seconds (e.g. 2e-7)")
+        g["peak_smoothing"] = float(peak_smoothing)
+    if rate_span is not None or rate_span_time is not None:
+        kind, span = _rate_span(opts)
+        for k in ("rate_span_strain_start", "rate_span_strain_end", "rate_span_time_start", "rate_span_time_end"):
+            g.pop(k, None)
+        g[f"rate_span_{kind}_start"], g[f"rate_span_{kind}_end"] = span
+    return g
+
+
 def _rate_span(options: "ImportOptions"):
-    """("strain", (lo, hi)) or ("time", (t0, t1)): the span the strain rate is averaged over."""
+    """("strain", (lo, hi)), ("time", (t0, t1)) or ("default", None): the span the strain rate
+    is averaged over."""
     if options.rate_span_time is not None:
         if options.rate_span is not None:
             raise LabRecordError("give --rate-span (true strain) or --rate-span-time (seconds), not both")
@@ -357,7 +375,9 @@ def _rate_span(options: "ImportOptions"):
         if not t0 < t1:
             raise LabRecordError(f"--rate-span-time {t0!r} {t1!r} is not allowed: the start must be before the end")
         return "time", (t0, t1)
-    lo, hi = (float(x) for x in (options.rate_span or DEFAULT_RATE_SPAN))
+    if options.rate_span is None:
+        return "default", None         # 25-75 % of the strain at the peak (postprocess/lab/response.py)
+    lo, hi = (float(x) for x in options.rate_span)
     if not (0 <= lo < hi < 1):
         raise LabRecordError(f"--rate-span {lo!r} {hi!r} is not allowed: expected two true strains 0 <= lo < hi < 1 "
                              "(e.g. 0.01 0.03)")

@@ -80,10 +80,25 @@ def span_mean(rate: np.ndarray, strain: np.ndarray, t: np.ndarray, mask: np.ndar
     return float(np.mean(rate[idx[a[0]:b[0]]]))
 
 
-def _span(geom: Mapping) -> Tuple[str, Tuple[float, float]]:
+DEFAULT_SPAN_FRACTIONS = (0.25, 0.75)   # default span: this share of the true strain at the three-wave peak
+
+
+def _span(geom: Mapping, strain_at_peak: Optional[float]) -> Tuple[str, Tuple[float, float], str]:
+    """(kind "strain" or "time", span, description).  Without a span in the file (import-lab
+    --rate-span/--rate-span-time) or on the command line (summary --rate-span ...): true strain
+    from 25 % to 75 % of the true strain at the three-wave stress peak, a span every specimen
+    that reaches a peak passes through (a brittle one never reaches 1-3 %)."""
     if "rate_span_time_start" in geom:
-        return "time", (float(geom["rate_span_time_start"]), float(geom["rate_span_time_end"]))
-    return "strain", (float(geom.get("rate_span_strain_start", 0.01)), float(geom.get("rate_span_strain_end", 0.03)))
+        return "time", (float(geom["rate_span_time_start"]), float(geom["rate_span_time_end"])), \
+            "time at the specimen faces"
+    if "rate_span_strain_start" in geom:
+        return "strain", (float(geom["rate_span_strain_start"]), float(geom["rate_span_strain_end"])), "true strain"
+    e = -math.log1p(-strain_at_peak) if strain_at_peak is not None and 0 < strain_at_peak < 1 else None
+    if e is None:
+        return "strain", (math.nan, math.nan), "true strain (no span: the strain at the peak is not positive)"
+    a, b = DEFAULT_SPAN_FRACTIONS
+    return "strain", (a * e, b * e), (f"true strain, {a * 100:g}-{b * 100:g} % of the true strain at the three-wave "
+                                      "peak stress (the default)")
 
 
 def lab_summary(result: Mapping, a: Mapping, units: Optional[Dict[str, str]] = None) -> Dict[str, object]:
@@ -129,7 +144,7 @@ def lab_summary(result: Mapping, a: Mapping, units: Optional[Dict[str, str]] = N
     out["noise_sigma_back_face"] = k * nt if nt is not None else None
     out["noise_sigma_front_face"] = k * ni * math.sqrt(2.0) if ni is not None else None   # incident + reflected
     # strain rates over the stated span
-    kind, span = _span(geom)
+    kind, span, described = _span(geom, resp.get("strain_at_sigma_max"))
     rates, strains = resp["rates"], resp["strains"]
     e_r = strains[S.RATE_R]
     e_3 = resp["eps"]
@@ -143,11 +158,15 @@ def lab_summary(result: Mapping, a: Mapping, units: Optional[Dict[str, str]] = N
     idx = np.flatnonzero(mask)
     out["strain_rate_true_reflected_max"] = float(np.max(rate_r[idx])) if idx.size else None
     out["rate_span"] = list(span)
-    out["rate_span_kind"] = "true strain" if kind == "strain" else "time at the specimen faces"
+    out["rate_span_kind"] = described
     out["rate_span_units"] = "1" if kind == "strain" else "s"
     if out["strain_rate_true_reflected_mean"] is None:
         notes.append(f"strain_rate_true_reflected_mean: the span {span[0]:g} .. {span[1]:g} "
                      f"({out['rate_span_kind']}) is not reached in the analysis interval")
+    notes.append("strain rates: strain_rate_true_reflected_mean and strain_rate_true_3wave_mean are the means over "
+                 f"rate_span ({span[0]:.4g} .. {span[1]:.4g}, {described}), the rates labs quote; strain_rate_mean "
+                 "is the strain at the peak over the time from the window's opening to the peak, an average from "
+                 "before loading (lower)")
     win = a["windows"]
     out["reflected_window_start"] = float(win.reflected[0])
     out["transmitted_window_start"] = float(win.transmitted[0])
