@@ -101,7 +101,7 @@ def plot_pulses(a: Dict, ax=None) -> Figure:
     fig, ax = _fig_ax(ax)
     t = a["t"] * US
     ax.plot(t, a["gauge"]["incident"], color="0.75", lw=0.8, label="incident-bar gauge (record)")
-    ax.plot(t, a["gauge"]["transmitted"], color="0.55", lw=0.8, ls=":", label="transmitter-bar gauge (record)")
+    ax.plot(t, a["gauge"]["transmitted"], color="0.55", lw=0.8, ls=":", label="transmitted-bar gauge (record)")
     colors = {"incident": "tab:blue", "reflected": "tab:orange", "transmitted": "tab:green"}
     sym = {"incident": "ε_i", "reflected": "ε_r", "transmitted": "ε_t"}
     w = a["windows"]

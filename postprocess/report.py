@@ -145,7 +145,11 @@ def report(result, out: str, analysis: Optional[Dict] = None, animation: bool = 
     a = analysis if analysis is not None else analyze(result)
     s = summarize(result, a)
     with staging(out) as tmp:
-        _report_into(result, a, s, tmp, animation)
+        if result["attrs"].get("source") == "lab":     # a measured test: the lab report (postprocess/lab/report.py)
+            from .lab.report import lab_report
+            lab_report(result, tmp, a, s)
+        else:
+            _report_into(result, a, s, tmp, animation)
     return os.path.join(out, "report.html")
 
 

@@ -327,3 +327,45 @@ def test_analysis_options_on_a_simulation_are_refused(tmp_path):
             cli.load_analysis("sim.h5", Args())
     finally:
         schema.read_result = orig
+
+
+# ------------------------------------------------------------------------------------------------
+# 4. the lab report
+# ------------------------------------------------------------------------------------------------
+def test_lab_report_is_a_lab_report(tmp_path):
+    """A record without gauge distances (found from the timing) and with given ones that disagree:
+    the headline carries the three peaks, the strain at the peak, the span rate with its span and
+    the equilibrium, the numbers of the summary; no DEM section or wording."""
+    out, _ = imported(tmp_path, M.record(L_I, L_T, dt=DT), *M.bar_args())
+    rc, _, err = shpb("report", out, "--out", tmp_path / "rep")
+    assert rc == 0, err
+    page = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    s = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    for name, label in (("back_face", "1-wave"), ("front_face", "2-wave"), ("mean_faces", "3-wave")):
+        assert f"peak stress, {label}" in page
+        assert f"{s[f'sigma_{name}_max'] * 1e-6:.4g} MPa" in page
+    assert f"{s['strain_at_sigma_max']:.4g}" in page and "strain at the 3-wave peak" in page
+    assert f"mean over {s['rate_span'][0]:.3g}–{s['rate_span'][1]:.3g}" in page
+    assert f"{s['strain_rate_true_reflected_mean']:.4g} 1/s" in page
+    assert "equilibrium" in page and "energy absorbed by the specimen" in page
+    assert "FROM THE PULSE TIMING (not given)" in page
+    for word in ("crushing", "efficiency", "ensemble", "seeds", "Fracture", "fracture", "Displacement", "bond",
+                 "not drawn", "animation"):
+        assert word not in page, word
+    for png in ("pulses.png", "stress_strain.png", "strain_rate_strain.png", "face_forces.png"):
+        assert (tmp_path / "rep" / png).stat().st_size > 10000 and f'src="{png}"' in page
+
+
+def test_lab_report_shows_warnings_first(tmp_path):
+    out, _ = imported(tmp_path, M.record(2.404, 2.851, dt=1e-6), *M.bar_args(2.45, 2.45))
+    rc, _, err = shpb("report", out, "--out", tmp_path / "rep")
+    assert rc == 0, err
+    page = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    assert "WARNING(s) below" in page and '<li class="warn">WARNING: incident_gauge_to_face = 2.45 m given' in page
+
+
+def test_pulse_legend_names_the_transmitted_bar(tmp_path):
+    from postprocess import figures as F
+    out, _ = imported(tmp_path, M.record(L_I, L_T, dt=DT), *M.bar_args(L_I, L_T))
+    labels = F.plot_pulses(analyze(read_result(out))).axes[0].get_legend_handles_labels()[1]
+    assert "transmitted-bar gauge (record)" in labels and not any("transmitter" in x for x in labels)

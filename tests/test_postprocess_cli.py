@@ -144,8 +144,9 @@ def test_report_of_a_lab_record(lab, tmp_path):
     out = tmp_path / "rep"
     assert shpb("report", lab, "--out", str(out), "--no-animation").returncode == 0
     page = (out / "report.html").read_text()
-    assert "not drawn" in page                              # no grains, said so on the page
-    assert (out / "fig5b_response.png").is_file()
+    assert "not drawn" not in page and "Fracture" not in page  # the lab report (postprocess/lab/report.py):
+    assert "peak stress, 3-wave" in page                       # no DEM sections
+    assert (out / "stress_strain.png").is_file() and (out / "strain_rate_strain.png").is_file()
 
 
 def test_report_of_a_folder_that_is_not_a_sweep(tmp_path):
