@@ -283,7 +283,7 @@ def test_missing_message_accepts_bar_area(tmp_path):
 def test_docs_state_the_bridge_of_hoppybar_and_the_conventions():
     doc = open(os.path.join(ROOT, "docs", "lab-format.md"), encoding="utf-8").read()
     assert "(2/GF)" in doc and "half bridge" in doc
-    assert "found from the pulse timing" in doc and "far-end reflection" in doc and "multiplied by -1" in doc
+    assert "Gauge distances from the pulse timing" in doc and "far-end reflection" in doc and "multiplied by -1" in doc
     assert ".raw" in doc and "t0" in doc
 
 
