@@ -179,7 +179,8 @@ def test_meta_file_is_read_as_windows_1252():
     assert "Test Temperature (\u00baC)" in m.raw
     assert m.values["incident:gauge_factor"][0][0] == 2.1
     assert m.values["transmitted:excitation"][0][0] == 10.0
-    assert [v[0] for v in m.values["incident:gain"]] == [100.0, 100.0]   # two keys, same value
+    assert [v[0] for v in m.values["incident:gain"]] == [100.0]          # the test's gain ...
+    assert [v[0] for v in m.values["incident:calibrated_gain"]] == [100.0]   # ... and the calibration's
     assert all(v[0] == 5051.306803 for v in m.values["incident:c0"])    # never the 4865.9 speed
 
 
@@ -406,7 +407,7 @@ def test_meta_conflicts_need_the_command_line(tmp_path):
     meta = lab.read_meta(str(m))
     with pytest.raises(LabRecordError, match=r"incident and transmitted bars differ in bar_E .* give --bar-E"):
         lab._merge(meta, {"incident:gain": 100.0})
-    with pytest.raises(LabRecordError, match=r"incident gain is given twice with different values"):
-        lab._merge(meta, {"bar_E": 70e9})
+    v, _ = lab._merge(meta, {"bar_E": 70e9})     # the test's gain converts; the calibration's is kept beside it
+    assert v["incident:gain"] == 100.0 and v["incident:calibrated_gain"] == 50.0
     values, sources = lab._merge(meta, {"bar_E": 70e9, "incident:gain": 100.0})
     assert values["bar_E"] == 70e9 and sources["bar_E"] == "command line"

@@ -38,6 +38,10 @@ examples (run from the kit's folder; a test runs each as printed):
       --transmitted-file $D/180303_171828_Ch3.csv --transmitted-file $D/180303_171828_Ch4.csv \\
       --meta $D/PMMA_13_Input.dat --bridge half --out pmma13.h5
 
+A HopPyBar .raw is one TABLE with its own metadata (columns 1-2): ./shpb import-lab X.raw --bridge half
+(its "Bar Density(kg/m^3)" row holds g/cm^3: the import says to give --bar-density).  Gauge distances
+left out are found from the pulse timing (and said so).
+
 All values on the command line are SI (m, Pa, kg/m^3, m/s, V, s).  Options that take one value
 for both bars also take two: incident then transmitted.  See docs/lab-format.md."""
 
@@ -100,8 +104,10 @@ def register(sub) -> None:
     c.add_argument("--gain", nargs="+", type=float, metavar="G", help="amplifier gain (default 1)")
     c.add_argument("--strain-per-volt", nargs="+", type=float, metavar="K",
                    help="calibration factor, strain per volt at the recorder (instead of the bridge equation)")
-    c.add_argument("--invert", action="store_true", help="multiply the signals by -1 (for records where "
-                                                         "compression is positive; the kit's is tension positive)")
+    c.add_argument("--invert", action="store_true", help="multiply the signals by -1 first (not needed: each bar's "
+                                                         "sign is found from its pulse, compressive in a compression "
+                                                         "test, and a flip is stated; refused if it leaves the "
+                                                         "incident pulse tensile)")
     b = p.add_argument_group("bars and specimen (SI; the command line overrides --meta)")
     b.add_argument("--meta", metavar="FILE", help="metadata file: key<TAB>value[<TAB>unit] lines, e.g. a "
                                                   "HopPyBar *_Input.dat (see docs/lab-format.md)")

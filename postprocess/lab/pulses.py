@@ -182,6 +182,15 @@ def _foot(t: np.ndarray, x: np.ndarray, a: int, b: int, fraction: float) -> Tupl
     return float(t[a + i_lo]), float(t_half), a + k
 
 
+def _pulse_end(y: np.ndarray, i0: int, floor: float) -> int:
+    """The first index from ``i0`` where ``y`` falls below 10 % of its running maximum (at least
+    ``floor``): the end of the pulse that starts at ``i0`` (y signed: the pulse's sign positive)."""
+    seg = y[i0:]
+    rm = np.maximum(np.maximum.accumulate(seg), floor)
+    below = np.flatnonzero(seg < 0.1 * rm)
+    return i0 + int(below[0]) if below.size else y.size
+
+
 @dataclass(frozen=True)
 class Timing:
     """What the gauge distances follow from, at the gauges [s]: each pulse's foot (the rule of
@@ -249,11 +258,7 @@ def pulse_timing(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, sigma_i: f
     # the incident pulse: from its first rise to where it falls below 10 % of its peak
     level = max(NOISE_FACTOR * sigma_i, TIMING_LEVEL * float(xi[i0:].max()))
     first = i0 + int(np.flatnonzero(xi[i0:] >= level)[0])
-    j = first
-    peak_i = float(xi[first])
-    while j < n and xi[j] >= 0.1 * peak_i:      # walk over the incident pulse, following its peak
-        peak_i = max(peak_i, float(xi[j]))
-        j += 1
+    j = _pulse_end(xi, first, 0.0)               # over the incident pulse, following its peak
     t_inc, h_inc, k_i = _foot(t, eps_i, i0, j, fraction)
     peak_i = float(xi[k_i])
     # the reflected pulse: the next clear pulse on the incident gauge, its sign free
@@ -266,11 +271,7 @@ def pulse_timing(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, sigma_i: f
     r0 = j + int(nxt[0])
     # its extent: until it falls below 10 % of its own peak (its sign kept)
     s = np.sign(eps_i[r0])
-    r1 = r0
-    pk = 0.0
-    while r1 < n and s * eps_i[r1] >= 0.1 * max(pk, lev_r):
-        pk = max(pk, float(s * eps_i[r1]))
-        r1 += 1
+    r1 = _pulse_end(s * eps_i, r0, lev_r)
     a = max(j, r0 - (r1 - r0) - int(round(2 * (h_inc - t_inc) / dt)) - 1)
     # the reflected's foot: search back from its first clear sample over the quiet gap
     t_ref, h_ref, k_r = _foot(t, np.where(np.sign(eps_i) == s, eps_i, 0.0), a, r1, fraction)
@@ -287,11 +288,7 @@ def pulse_timing(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, sigma_i: f
     if hits.size:
         q0 = k0 + int(hits[0])
         s = np.sign(eps_t[q0])
-        q1 = q0
-        pk = 0.0
-        while q1 < n and s * eps_t[q1] >= 0.1 * max(pk, lev_t):
-            pk = max(pk, float(s * eps_t[q1]))
-            q1 += 1
+        q1 = _pulse_end(s * eps_t, q0, lev_t)
         t_tr = _foot(t, np.where(np.sign(eps_t) == s, eps_t, 0.0), k0, q1, fraction)[0]
     return Timing(incident=t_inc, reflected=t_ref, transmitted=t_tr, incident_half=h_inc, reflected_half=h_ref,
                   jitter=float(jitter), dt=dt)

@@ -14,7 +14,7 @@ from ..schema import SCHEMA_VERSION, write_result
 from .common import (BARS, DEFAULT_THRESHOLD, DETECT_FRACTION, IMPORTER_VERSION, MAX_BAR_STRAIN, NOISE_FACTOR,
                      LabRecordError)
 from .metadata import CAL_FIELDS, Meta, _merge
-from .pulses import _first_rise, baseline_window, find_pulses, pulse_timing
+from .pulses import _first_rise, _pulse_end, baseline_window, find_pulses, pulse_timing
 from .scaling import BarData, Calibration
 from .signals import Source, load_signals
 from .windows import lab_windows
@@ -271,17 +271,13 @@ def bar_signs(t: np.ndarray, eps_i: np.ndarray, eps_t: np.ndarray, sigma_i: floa
         raise LabRecordError("no incident pulse found: the incident signal is flat; check the columns")
     xi = np.abs(eps_i)
     j = i0 + int(np.flatnonzero(xi[i0:] >= max(NOISE_FACTOR * sigma_i, 0.2 * float(xi[i0:].max())))[0])
-    e = j
-    while e < xi.size and xi[e] >= 0.1 * xi[j]:
-        e += 1
+    e = _pulse_end(xi, j, 0.0)
     k = j + int(np.argmax(xi[j:e])) if e > j else j
     out = {"incident": -1.0 if eps_i[k] > 0 else 1.0, "transmitted": None}
     xt = np.abs(eps_t[i0:])
     if xt.size and float(xt.max()) > NOISE_FACTOR * sigma_t:
         q = int(np.flatnonzero(xt >= max(NOISE_FACTOR * sigma_t, 0.2 * float(xt.max())))[0])
-        e = q
-        while e < xt.size and xt[e] >= 0.1 * xt[q]:
-            e += 1
+        e = _pulse_end(xt, q, 0.0)
         kk = i0 + q + int(np.argmax(xt[q:e])) if e > q else i0 + q
         out["transmitted"] = -1.0 if eps_t[kk] > 0 else 1.0
     if out["transmitted"] is None:
