@@ -10,6 +10,7 @@ from .common import DEFAULT_THRESHOLD, THRESHOLD_HELP, LabRecordError
 from .metadata import FIELDS, read_meta
 from .record import ImportOptions, import_record
 from .signals import Source
+from .tables import is_hoppybar_raw
 
 
 # ================================================================================================
@@ -36,6 +37,10 @@ examples (run from the kit's folder; a test runs each as printed):
   ./shpb import-lab --incident-file $D/180303_171828_Ch1.csv --incident-file $D/180303_171828_Ch2.csv \\
       --transmitted-file $D/180303_171828_Ch3.csv --transmitted-file $D/180303_171828_Ch4.csv \\
       --meta $D/PMMA_13_Input.dat --bridge half --out pmma13.h5
+
+A HopPyBar .raw is one TABLE with its own metadata (columns 1-2): ./shpb import-lab X.raw --bridge half
+(its "Bar Density(kg/m^3)" row holds g/cm^3: the import says to give --bar-density).  Gauge distances
+left out are found from the pulse timing (and said so).
 
 All values on the command line are SI (m, Pa, kg/m^3, m/s, V, s).  Options that take one value
 for both bars also take two: incident then transmitted.  See docs/lab-format.md."""
@@ -99,8 +104,10 @@ def register(sub) -> None:
     c.add_argument("--gain", nargs="+", type=float, metavar="G", help="amplifier gain (default 1)")
     c.add_argument("--strain-per-volt", nargs="+", type=float, metavar="K",
                    help="calibration factor, strain per volt at the recorder (instead of the bridge equation)")
-    c.add_argument("--invert", action="store_true", help="multiply the signals by -1 (for records where "
-                                                         "compression is positive; the kit's is tension positive)")
+    c.add_argument("--invert", action="store_true", help="multiply the signals by -1 first (not needed: each bar's "
+                                                         "sign is found from its pulse, compressive in a compression "
+                                                         "test, and a flip is stated; refused if it leaves the "
+                                                         "incident pulse tensile)")
     b = p.add_argument_group("bars and specimen (SI; the command line overrides --meta)")
     b.add_argument("--meta", metavar="FILE", help="metadata file: key<TAB>value[<TAB>unit] lines, e.g. a "
                                                   "HopPyBar *_Input.dat (see docs/lab-format.md)")
@@ -145,6 +152,10 @@ def cmd_import_lab(args) -> int:
         for bar, v in _two(getattr(args, name), name.replace("_", "-")).items():
             values[f"{bar}:{name}"] = v
     meta = read_meta(args.meta) if args.meta else None
+    raw_meta = None
+    if meta is None and args.table and is_hoppybar_raw(args.table):
+        meta = read_meta(args.table)       # a HopPyBar .raw holds the test's metadata in columns 1-2
+        raw_meta = f"NOTE: {args.table}: a HopPyBar .raw: its columns 1-2 are read as the metadata (--meta)"
     opts = ImportOptions(baseline_window=tuple(args.baseline_window) if args.baseline_window else None,
                          no_baseline=args.no_baseline, invert=args.invert, threshold=args.threshold,
                          incident_start=args.incident_start, reflected_start=args.reflected_start,
@@ -154,6 +165,8 @@ def cmd_import_lab(args) -> int:
     command = shlex.join(["shpb", "import-lab"] + sys.argv[2:]) if len(sys.argv) > 1 and \
         sys.argv[1] == "import-lab" else "shpb import-lab"
     rec = import_record(src, values, opts, meta=meta, command=command)
+    if raw_meta:
+        rec.notes.insert(0, raw_meta)
     out = rec.write(args.out)
     for n in rec.notes:
         sys.stderr.write(n + "\n")
