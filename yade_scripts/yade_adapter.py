@@ -18,7 +18,6 @@ YADE mapping
 from __future__ import annotations
 
 import math
-import operator
 import os
 import time
 
@@ -33,15 +32,16 @@ from yade.wrapper import (Box, Bo1_Box_Aabb, Bo1_Sphere_Aabb, CohFrictMat, Force
                           PyRunner)
 from yade.minieigenHP import Vector3
 
+try:
+    from . import bond_view
+except ImportError:   # imported as a top-level module (yade_scripts on sys.path)
+    import bond_view
 from shpbkit import model as M
 from shpbkit.criterion import envelope, failure_mode, violated
 from shpbkit.recording import Recording
 from shpbkit.results import write_run
 
 BIG = 1e30  # adhesion [N] of bonds that the engine must never break by itself
-_PEN = operator.attrgetter("penetrationDepth")
-_SHEAR = operator.attrgetter("shearForce")
-_SQNORM = Vector3.squaredNorm
 
 
 def engine_version() -> str:
@@ -58,10 +58,13 @@ def elastic_energy(ph) -> float:
 class Scene:
     """A built YADE scene for one model, with the bookkeeping the recorder needs."""
 
-    def __init__(self, model: M.Model, dt: float):
+    def __init__(self, model: M.Model, dt: float, warn=None):
+        """``warn(text)``: where a fallback of the bond reader is reported (default: a ``WARNING:``
+        protocol line on stdout)."""
         self.m = model
         p = model.params
         O.reset()
+        prepared = bond_view.prepare()   # the bond reader's offsets, on a scratch scene (scene 0 untouched)
         O.dt = dt
         O.trackEnergy = True
         a = model.element_length
@@ -130,6 +133,7 @@ class Scene:
         self._all_unp = np.array([ph.unp for ph in self._all_phys], dtype=float)
         self._all_St = np.array(self.St, dtype=float)
         self._alive = np.ones(nbd, dtype=bool)
+        self.reader = bond_view.make_reader(self._all_geoms, self._all_phys, warn=warn, prepared=prepared)
         self._select_intact()
         self.failures = []       # (time, bond, mode, N, tau)
         self.failure_loss = 0.0
@@ -160,14 +164,13 @@ class Scene:
         """Parabolic criterion (paper eq 51, shpbkit.criterion) on every intact bond.
 
         The hot loop of the kit.  While a bond is intact the law gives exactly
-        N = kn (unp - penetrationDepth) (tension positive), so N needs one attribute read per bond;
-        the reads run as C-level map() over the kept geom/phys objects and the criterion is
-        evaluated on numpy arrays."""
-        n = len(self._idx)
-        if not n:
+        N = kn (unp - penetrationDepth) (tension positive), so N needs one value per bond; the
+        values come from ``self.reader`` (yade_scripts/bond_view.py: one gather over YADE's memory,
+        checked bitwise against the attribute reads, or the attribute reads themselves) and the
+        criterion is evaluated on numpy arrays."""
+        if not len(self._idx):
             return
-        pen = np.fromiter(map(_PEN, self._geoms), float, n)
-        tau2 = np.fromiter(map(_SQNORM, map(_SHEAR, self._phys)), float, n)
+        pen, tau2 = self.reader.read()
         N = self._kn * (self._unp - pen)
         bad = violated(N, tau2, self._s, self._env)
         if bad.any():
@@ -180,8 +183,7 @@ class Scene:
         """Arrays of the intact bonds for check_bonds (kn and unp of an intact bond never change)."""
         keep = np.flatnonzero(self._alive)
         self._idx = keep
-        self._geoms = self._all_geoms[keep]
-        self._phys = self._all_phys[keep]
+        self.reader.select(keep)
         self._kn = self._all_kn[keep]
         self._unp = self._all_unp[keep]
         self._s = self._all_St[keep]
