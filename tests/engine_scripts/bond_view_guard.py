@@ -1,0 +1,90 @@
+"""The bond view's guard on YADE (yade_scripts/bond_view.py): what happens when the layout it
+found is wrong.  Prints one JSON object.  Run by tests/test_yade_fastpath.py.
+
+* the offsets found in this build, and the view's reads equal to the attribute reads;
+* a wrong offset at start: SHPB_YADE_BOND_READER=view raises LayoutError, auto falls back to the
+  attribute path with one warning;
+* a view that goes wrong during the run (its gather indices pointed at another field after the
+  start check): the next periodic check raises BondViewMismatch;
+* the arithmetic check: a wrong summation order for |shearForce|^2 is refused.
+"""
+import json
+import os
+import sys
+
+here = os.path.dirname(os.path.abspath(__file__))
+root = os.path.dirname(os.path.dirname(here))
+sys.path[:0] = [root, os.path.join(root, "yade_scripts")]
+
+import numpy as np  # noqa: E402
+
+import bond_view as BV  # noqa: E402
+import yade_adapter as Y  # noqa: E402
+from yade import O  # noqa: E402
+
+from shpbkit import model as M  # noqa: E402
+from shpbkit.params import parse_params  # noqa: E402
+
+out = {}
+m = M.build_model(parse_params({"sigma_r": 3e6}))
+dt = M.time_step(m)
+
+os.environ[BV.ENV] = "view"
+sc = Y.Scene(m, dt)
+out["kind"] = sc.reader.kind
+out["offsets"] = sc.reader.offsets
+O.engines = [e for e in O.engines if e is not sc.runner]
+for _ in range(1600):          # the wave reaches the specimen and bonds break (the set changes)
+    O.step()
+    sc.check_bonds()
+pen_v, tau2_v = sc.reader.read()
+pen_a, tau2_a = BV.AttributeReader.read(sc.reader)
+out["reads_equal"] = bool(np.array_equal(pen_v, pen_a) and np.array_equal(tau2_v, tau2_a))
+out["intact"] = int(len(sc._idx))
+out["failures"] = len(sc.failures)
+out["periodic_checks"] = sc.reader.checks
+out["nonzero_shear"] = int((tau2_a > 0).sum())
+
+# a wrong offset at start
+good = BV.discover_offsets
+for field in ("pen", "shear_force"):
+    BV.discover_offsets = lambda field=field: dict(good(), **{field: good()[field] + 8})
+    try:
+        Y.Scene(m, dt)
+        out[f"wrong_{field}_view"] = "no error"
+    except BV.LayoutError as e:
+        out[f"wrong_{field}_view"] = str(e)
+    warnings = []
+    os.environ[BV.ENV] = "auto"
+    sc2 = Y.Scene(m, dt, warn=warnings.append)
+    out[f"wrong_{field}_auto"] = {"kind": sc2.reader.kind, "warnings": warnings}
+    os.environ[BV.ENV] = "view"
+BV.discover_offsets = good
+
+# wrong during the run: after the start check, the gather reads unp's neighbour instead of pen
+os.environ[BV.ENV] = "view"
+sc3 = Y.Scene(m, dt)
+O.engines = [e for e in O.engines if e is not sc3.runner]
+r = sc3.reader
+r.check_every = 7
+r._flat = r._flat.copy()
+r._flat[: r._n] += 1            # penetrationDepth -> the next double of ScGeom6D
+try:
+    for i in range(20):
+        O.step()
+        sc3.check_bonds()
+    out["midrun"] = "no error"
+except BV.BondViewMismatch as e:
+    out["midrun"] = str(e)
+    out["midrun_step"] = i + 1
+
+# the summation order of |v|^2 is checked
+sq = BV.sq3
+BV.sq3 = lambda x, y, z: (x * x + y * y) + z * z
+try:
+    BV.check_arithmetic()
+    out["order"] = "no error"
+except BV.LayoutError as e:
+    out["order"] = str(e)
+BV.sq3 = sq
+print("RESULT " + json.dumps(out), flush=True)

@@ -1,0 +1,123 @@
+"""The YADE bond view (yade_scripts/bond_view.py): the fast path reads the specimen bonds from
+YADE's memory; it must give the same bits as the attribute path, and its guard must trip when the
+layout it relies on is wrong (never silently wrong)."""
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+from postprocess.schema import compare_files, read_result
+from shpbkit.engines import PYTHON, engine_env, run_case
+from shpbkit.params import parse_params
+from yade_scripts import bond_view as BV
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PROVENANCE = ("created", "wall_time_s", "sim_wall_time_s", "command")
+
+
+# ---- no engine ---------------------------------------------------------------------------------
+def test_reader_choice_from_the_environment():
+    assert BV.reader_choice({}) == "auto"
+    assert BV.reader_choice({BV.ENV: " Attributes "}) == "attributes"
+    assert BV.reader_choice({BV.ENV: "view"}) == "view"
+    with pytest.raises(ValueError, match=r"SHPB_YADE_BOND_READER='fast' is not a bond reader: allowed auto, view, attributes"):
+        BV.reader_choice({BV.ENV: "fast"})
+
+
+def test_offset_search_wants_one_offset_holding_every_sentinel():
+    w1 = np.arange(16, dtype=float)
+    w2 = np.arange(16, dtype=float) + 100
+    w1[5], w2[5] = 0.5, 0.25         # the field: one offset, different values in the two objects
+    assert BV._offsets_of([w1, w2], [[0.5], [0.25]], 1) == [40]
+    w1[9], w2[9] = 0.5, 7.0          # holds the first sentinel by chance only
+    assert BV._offsets_of([w1, w2], [[0.5], [0.25]], 1) == [40]
+    w1[12:15], w2[12:15] = (1, 2, 3), (4, 5, 6)
+    assert BV._offsets_of([w1, w2], [(1, 2, 3), (4, 5, 6)], 3) == [96]
+    w2[9] = 0.25                     # a second offset holds both: refused, not guessed
+    with pytest.raises(BV.LayoutError, match="not unique"):
+        BV._unique(BV._offsets_of([w1, w2], [[0.5], [0.25]], 1), "x")
+    with pytest.raises(BV.LayoutError, match="not unique"):
+        BV._unique([], "x")
+
+
+def test_address_from_repr():
+    class Fake:
+        def __repr__(self):
+            return "<ScGeom6D instance at 0xa7e9050>"
+    assert BV.address(Fake()) == 0xa7e9050
+    with pytest.raises(BV.LayoutError, match="names no address"):
+        BV.address(object())
+
+
+def test_memory_outside_the_process_is_refused():
+    r = BV.readable_ranges()
+    assert BV._inside(r, id(r), id(r) + 8)
+    assert not BV._inside(r, 8, 16)               # page zero is never mapped
+
+
+# ---- on YADE -----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def guard(yade_available):
+    p = subprocess.run([PYTHON, os.path.join(HERE, "engine_scripts", "bond_view_guard.py")], env=engine_env("yade"),
+                       capture_output=True, text=True, timeout=600)
+    line = [l for l in p.stdout.splitlines() if l.startswith("RESULT ")]
+    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-2000:]
+    return json.loads(line[-1][7:])
+
+
+def test_view_reads_what_the_attributes_read(guard):
+    assert guard["kind"] == "view"
+    assert guard["reads_equal"]
+    assert 0 < guard["failures"] and guard["intact"] > 0 and guard["nonzero_shear"] > 0
+    assert guard["periodic_checks"] >= 1          # 1600 reads: the check every 1000th ran
+
+
+@pytest.mark.parametrize("field", ["pen", "shear_force"])
+def test_wrong_offset_at_start_fails_loudly_or_falls_back_with_a_warning(guard, field):
+    assert "differs from the attribute read" in guard[f"wrong_{field}_view"]
+    assert guard[f"wrong_{field}_view"].startswith("SHPB_YADE_BOND_READER=view: ")
+    auto = guard[f"wrong_{field}_auto"]
+    assert auto["kind"] == "attributes"
+    assert len(auto["warnings"]) == 1 and "reading bonds through attributes" in auto["warnings"][0]
+
+
+def test_view_that_goes_wrong_during_the_run_stops_it(guard):
+    assert "penetrationDepth" in guard["midrun"] and "differs from the attribute read" in guard["midrun"]
+    assert guard["midrun_step"] == 7              # the first periodic check
+
+
+def test_summation_order_is_checked(guard):
+    assert "do not sum in the order" in guard["order"]
+
+
+@pytest.fixture(scope="module")
+def both_paths(tmp_path_factory, yade_available):
+    """One fracturing case run through the kit with each reader (the view forced: no fallback)."""
+    folder = tmp_path_factory.mktemp("fastpath")
+    p = parse_params({"sigma_r": 4e6, "duration": 4.5e-4})
+    files = {}
+    old = os.environ.get(BV.ENV)
+    try:
+        for reader in ("view", "attributes"):
+            os.environ[BV.ENV] = reader
+            files[reader] = str(folder / f"{reader}.h5")
+            run_case(p, files[reader], engine="yade")
+    finally:
+        if old is None:
+            os.environ.pop(BV.ENV, None)
+        else:
+            os.environ[BV.ENV] = old
+    return files
+
+
+def test_fast_path_and_attribute_path_agree_bit_for_bit(both_paths):
+    """Every dataset and attribute of the two files is equal (provenance aside), on a run where
+    bonds break and others stay intact for more than 1000 checks."""
+    assert compare_files(both_paths["view"], both_paths["attributes"], ignore_attrs=PROVENANCE) == []
+    r = read_result(both_paths["view"])
+    n_fail = len(r["failures/time"])
+    n_bonds = r["snapshots/bond_intact"].shape[1]
+    assert 10 <= n_fail < n_bonds, n_fail
+    assert len(r["time"]) > 2000
