@@ -131,7 +131,8 @@ def _unique(offs, what):
 def discover_offsets():
     """Byte offsets of the fields read by the view, on scratch interactions in a scene of their own
     (scene 0, the caller's, is not touched; call it after O.reset() and before building).  Returns
-    {'pen', 'normal' (ScGeom6D), 'normal_force', 'shear_force' (CohFrictPhys)}."""
+    {'pen', 'normal' (ScGeom6D), 'normal_force', 'shear_force', 'kn', 'ks' (CohFrictPhys), 'pos',
+    'vel', 'angVel', 'mass', 'inertia' (State)}."""
     from yade import O, utils
     from yade.minieigenHP import Vector3
     from yade.wrapper import (Bo1_Sphere_Aabb, CohFrictMat, ForceResetter, Ig2_Sphere_Sphere_ScGeom6D,
@@ -145,7 +146,8 @@ def discover_offsets():
                      InteractionLoop([Ig2_Sphere_Sphere_ScGeom6D()], [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
                                      [Law2_ScGeom6D_CohFrictPhys_CohesionMoment()])]
         mat = O.materials.append(CohFrictMat(young=1e7, poisson=0.5, density=1000.0, isCohesive=True))
-        gw, pw, pens, normals, nfs, sfs = [], [], [], [], [], []
+        gw, pw, sw, pens, normals, nfs, sfs, kns, kss = [], [], [], [], [], [], [], [], []
+        st_vals = {"pos": [], "vel": [], "angVel": [], "mass": [], "inertia": []}
         # two scratch pairs with sentinel overlaps and directions, and sentinel forces
         for n_, (ov, ang, nf, sf) in enumerate((
                 (0.0123456789, 0.3141592653, (1.1e3, -2.2e3, 3.3e3), (-4.4e3, 5.5e3, -6.6e3)),
@@ -161,7 +163,20 @@ def discover_offsets():
                                   f"(ScGeom6D/CohFrictPhys expected)")
             ph.normalForce = Vector3(*nf)
             ph.shearForce = Vector3(*sf)
+            ph.kn, ph.ks = 1.234567e5 * (n_ + 1), 2.345678e4 * (n_ + 1)
+            st = O.bodies[a].state
+            st.vel = Vector3(0.111 + n_, -0.222, 0.333)
+            st.angVel = Vector3(-0.444, 0.555 + n_, -0.666)
+            st.mass = 0.777 + n_
+            st.inertia = Vector3(0.888, 0.999 + n_, 1.111)
+            st.pos = Vector3(1.2121 + n_, 3.4343, -5.6565)
             ranges = readable_ranges()
+            sw.append(_words(address(st), ranges))
+            for name in st_vals:
+                v = getattr(st, name)
+                st_vals[name].append([v] if isinstance(v, float) else list(v))
+            kns.append([ph.kn])
+            kss.append([ph.ks])
             gw.append(_words(address(g), ranges))
             pw.append(_words(address(ph), ranges))
             pens.append([g.penetrationDepth])
@@ -173,7 +188,10 @@ def discover_offsets():
         return {"pen": _unique(_offsets_of(gw, pens, 1), "ScGeom6D.penetrationDepth"),
                 "normal": _unique(_offsets_of(gw, normals, 3), "ScGeom6D.normal"),
                 "normal_force": _unique(_offsets_of(pw, nfs, 3), "CohFrictPhys.normalForce"),
-                "shear_force": _unique(_offsets_of(pw, sfs, 3), "CohFrictPhys.shearForce")}
+                "shear_force": _unique(_offsets_of(pw, sfs, 3), "CohFrictPhys.shearForce"),
+                "kn": _unique(_offsets_of(pw, kns, 1), "CohFrictPhys.kn"),
+                "ks": _unique(_offsets_of(pw, kss, 1), "CohFrictPhys.ks"),
+                **{k: _unique(_offsets_of(sw, v, len(v[0])), f"State.{k}") for k, v in st_vals.items()}}
     finally:
         O.resetThisScene()
         O.switchToScene(home)
@@ -342,3 +360,53 @@ def make_reader(geoms, phys, warn=None, prepared=None):
 
 def _print_warning(text):
     print(f"WARNING: {text}", flush=True)
+
+
+class Fields:
+    """A read-only float64 window over chosen fields of many C++ objects of one class (offsets from
+    :func:`discover_offsets`), and one gather per field.  The objects (Python wrappers holding the
+    C++ objects) are kept, so their memory stays valid."""
+
+    def __init__(self, objects, cls, fields, offsets):
+        """``fields``: {name: width in doubles}; ``offsets``: {name: byte offset}."""
+        self.objects = list(objects)
+        for o in self.objects:
+            if type(o).__name__ != cls:
+                raise LayoutError(f"an object is {type(o).__name__} ({cls} expected)")
+        addrs = np.array([address(o) for o in self.objects], dtype=np.int64)
+        lo_all, hi_all, self._first = [], [], {}
+        for name, w in fields.items():
+            a = addrs + offsets[name]
+            if len(a) and (a % 8).any():
+                raise LayoutError(f"{cls}.{name} is not 8-byte aligned: no float64 view")
+            if len(a) and not _inside(readable_ranges(), a, a + 8 * w):
+                raise LayoutError(f"{cls}.{name} of an object is not in readable memory")
+            self._first[name] = (a, w)
+            if len(a):
+                lo_all.append(int(a.min()))
+                hi_all.append(int(a.max()) + 8 * w)
+        lo = min(lo_all) if lo_all else 0
+        nwords = ((max(hi_all) if hi_all else 8) - lo) // 8
+        if nwords > 1 << 37:
+            raise LayoutError(f"{cls} objects span {8 * nwords} bytes of address space (at most {8 << 37} allowed)")
+        if lo_all:
+            self.view = np.ctypeslib.as_array((ctypes.c_double * nwords).from_address(lo))
+            self.view.flags.writeable = False
+        else:
+            self.view = np.zeros(1)
+        self.index = {name: ((a - lo) // 8)[:, None] + np.arange(w)[None, :] for name, (a, w) in self._first.items()}
+
+    def get(self, name, sel=None):
+        """(n, width) array of the field of the objects ``sel`` (indices; default all)."""
+        idx = self.index[name] if sel is None else self.index[name][sel]
+        return np.take(self.view, idx)
+
+
+def seqsum(values, groups, n_groups):
+    """Per group, 0.0 + v_1 + v_2 + ... in the order given (what a Python loop ``tot[g] += v``
+    gives, bit for bit: np.cumsum is sequential)."""
+    out = []
+    for g in range(n_groups):
+        v = values[groups == g]
+        out.append(float(np.cumsum(np.concatenate([[0.0], v]))[-1]))
+    return out

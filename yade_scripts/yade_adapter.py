@@ -18,6 +18,7 @@ YADE mapping
 from __future__ import annotations
 
 import math
+import operator
 import os
 import time
 
@@ -42,6 +43,8 @@ from shpbkit.recording import Recording
 from shpbkit.results import write_run
 
 BIG = 1e30  # adhesion [N] of bonds that the engine must never break by itself
+_X, _Y, _Z = operator.itemgetter(0), operator.itemgetter(1), operator.itemgetter(2)
+_ID1, _ID2 = operator.attrgetter("id1"), operator.attrgetter("id2")
 
 
 def engine_version() -> str:
@@ -114,9 +117,10 @@ class Scene:
         ]
         # explicit interactions: bar links and specimen bonds (contacts are left to the collider)
         self.bonds = []          # YADE interaction objects of the specimen bonds, model order
+        self.links = []          # and of the bar links (never broken)
         for (i, j), kd, kn, ks in zip(model.inter_pairs, model.inter_kind, model.inter_kn, model.inter_ks):
             if kd == M.LINK:
-                self.bond(i, j, kn, ks, 0.0)
+                self.links.append(self.bond(i, j, kn, ks, 0.0))
             elif kd in (M.BOND_AB, M.BOND_BD):
                 self.bonds.append(self.bond(i, j, kn, ks, p.mu_grain))
         self.St = [float(s_) for s_ in model.inter_St[model.bond_index]]
@@ -143,6 +147,14 @@ class Scene:
         self.inc_face, self.tr_face = int(inc[-1]), int(tr[0])
         (self.g_inc, self.g_tr) = [tuple(int(v) for v in g) for g in model.gauge_links]
         self.part = {int(b): int(model.kind[b]) for b in range(len(model.kind))}
+        self._views = None       # bodies' states and links' + bonds' phys in YADE's memory (energies, snapshots)
+        if self.reader.kind == "view":
+            try:
+                self._views = self._make_views(self.reader.offsets)
+            except bond_view.LayoutError as e:
+                (warn or bond_view._print_warning)(f"YADE state view off ({e}); energies and snapshots read "
+                                                   f"through attributes (same numbers, slower)")
+        self._energy_calls = 0
 
     @staticmethod
     def bond(i, j, kn, ks, tan_phi):
@@ -278,11 +290,112 @@ class Scene:
         return sign * tot
 
     # ---- energies -------------------------------------------------------------------------------
+    ENERGY_CHECK_EVERY = 50   # energies() calls between two bitwise checks of the fast path
+
     def energies(self):
         """Energies at the whole step N, read just after YADE's step N (forces F(N) still in
         O.forces, velocities at N+1/2).  Kinetic energy is 1/2 m v(N-1/2).v(N+1/2): with the
         potential energy at x(N) this is the quantity the leapfrog scheme conserves exactly for
-        linear springs."""
+        linear springs.
+
+        With the memory views (yade_scripts/bond_view.py) the same sums in the same order from
+        numpy arrays; the first call and every ENERGY_CHECK_EVERY-th are checked bit for bit against
+        the attribute path (:meth:`_energies_attributes`), a difference stops the run."""
+        if self._views is None or len(O.bodies) != self._nb:
+            return self._energies_attributes()
+        self._energy_calls += 1
+        fast = self._energies_view()
+        if self._energy_calls % self.ENERGY_CHECK_EVERY == 1:
+            ref = self._energies_attributes()
+            bad = [k for k in ref if np.float64(ref[k]).view(np.int64) != np.float64(fast[k]).view(np.int64)]
+            if bad:
+                raise bond_view.BondViewMismatch(
+                    f"state view: energy {bad[0]} = {fast[bad[0]]!r} differs from the attribute path's "
+                    f"{ref[bad[0]]!r} (call {self._energy_calls}); set {bond_view.ENV}=attributes")
+        return fast
+
+    def _make_views(self, off):
+        nb = len(self.m.kind)
+        self._nb = nb
+        states = [O.bodies[b].state for b in range(nb)]
+        sv = bond_view.Fields(states, "State", {"pos": 3, "vel": 3, "angVel": 3, "mass": 1, "inertia": 3}, off)
+        inters = self.links + self.bonds
+        pv = bond_view.Fields([I_.phys for I_ in inters], "CohFrictPhys",
+                              {"normal_force": 3, "shear_force": 3, "kn": 1, "ks": 1}, off)
+        code = np.array([I_.id1 * nb + I_.id2 for I_ in inters], dtype=np.int64)
+        order = np.argsort(code, kind="stable")
+        part = np.array([self.part[b] for b in range(nb)], dtype=np.int64)
+        grain = np.flatnonzero(part == M.GRAIN)
+        return {"states": sv, "phys": pv, "codes": code[order], "slots": order, "n_links": len(self.links),
+                "part": part, "grain": grain, "other": np.flatnonzero(part != M.GRAIN),
+                "mass": sv.get("mass")[:, 0], "I2": sv.get("inertia")[:, 2]}
+
+    def _energies_view(self):
+        V = self._views
+        dt = O.dt
+        forces = O.forces
+        nb = self._nb
+        part, gi, oi = V["part"], V["grain"], V["other"]
+        sv = V["states"]
+        vel = sv.get("vel")
+        m = sv.get("mass")[:, 0]
+        I2 = sv.get("inertia")[:, 2]
+        w1 = sv.get("angVel")[:, 2]
+        fl = list(map(forces.f, range(nb)))
+        fx = np.fromiter(map(_X, fl), float, nb)
+        fy = np.fromiter(map(_Y, fl), float, nb)
+        e = np.empty(nb)
+        # grains: 1/2 m v0.v1 + 1/2 I w0 w1, v0 = v1 - (fx, fy, 0) dt/m, w0 = w1 - tz dt/I
+        g = gi
+        c = dt / m[g]
+        v1x, v1y, v1z = vel[g, 0], vel[g, 1], vel[g, 2]
+        v0x, v0y, v0z = v1x - fx[g] * c, v1y - fy[g] * c, v1z - 0.0 * c
+        tz = np.fromiter(map(_Z, map(forces.t, g.tolist())), float, len(g))
+        w0 = w1[g] - tz * dt / I2[g]
+        e[g] = 0.5 * m[g] * bond_view.dot3((v0x, v0y, v0z), (v1x, v1y, v1z)) + 0.5 * I2[g] * w0 * w1[g]
+        # bar and striker elements: x only
+        o = oi
+        vx = vel[o, 0]
+        e[o] = 0.5 * m[o] * vx * (vx - fx[o] * dt / m[o])
+        kin = bond_view.seqsum(e, part, 4)
+        # elastic energy of every real interaction, in the container's order
+        reals = [I_ for I_ in O.interactions if I_.isReal]
+        n = len(reals)
+        id1 = np.fromiter(map(_ID1, reals), np.int64, n)
+        id2 = np.fromiter(map(_ID2, reals), np.int64, n)
+        codes, slots = V["codes"], V["slots"]
+        code = id1 * nb + id2
+        pos = np.minimum(np.searchsorted(codes, code), max(len(codes) - 1, 0))
+        slot = slots[pos] if len(codes) else np.zeros(n, np.int64)
+        hit = (codes[pos] == code) if len(codes) else np.zeros(n, bool)
+        nl = V["n_links"]
+        bond_k = slot - nl
+        hit &= (slot < nl) | self._alive[np.maximum(bond_k, 0)]   # a broken bond's phys may be new: attributes
+        ee = np.empty(n)
+        if hit.any():
+            pv = V["phys"]
+            s = slot[hit]
+            nf, sf = pv.get("normal_force", s), pv.get("shear_force", s)
+            kn, ks = pv.get("kn", s)[:, 0], pv.get("ks", s)[:, 0]
+            en = bond_view.sq3(nf[:, 0], nf[:, 1], nf[:, 2]) / (2 * kn)
+            pos_ks = ks > 0
+            es = np.zeros_like(en)
+            es[pos_ks] = bond_view.sq3(sf[pos_ks, 0], sf[pos_ks, 1], sf[pos_ks, 2]) / (2 * ks[pos_ks])
+            ee[hit] = np.where(pos_ks, en + es, en)
+        for j in np.flatnonzero(~hit).tolist():
+            ee[j] = elastic_energy(reals[j].phys)
+        pi, pj = part[id1], part[id2]
+        cat = np.where(pi != pj, 4, np.where(pi == M.GRAIN, 3, pi))   # 0-2 striker/bars, 3 specimen, 4 contacts
+        el = bond_view.seqsum(ee, cat, 5)
+        return {"kinetic_striker": kin[M.STRIKER], "kinetic_incident": kin[M.INCIDENT],
+                "kinetic_specimen": kin[M.GRAIN], "kinetic_transmitted": kin[M.TRANSMITTED],
+                "elastic_striker": el[M.STRIKER], "elastic_incident": el[M.INCIDENT],
+                "elastic_specimen": el[3], "elastic_transmitted": el[M.TRANSMITTED],
+                "elastic_contacts": el[4], "friction_work": self.law.plasticDissipation(),
+                "damping_work": self.damping_work, "bond_failure_loss": self.failure_loss}
+
+    def _energies_attributes(self):
+        """energies() through attribute reads (the reference path)."""
         kin = [0.0] * 4
         dt = O.dt
         forces = O.forces
