@@ -74,6 +74,11 @@ def test_view_reads_what_the_attributes_read(guard):
     assert guard["periodic_checks"] >= 1          # 1600 reads: the check every 1000th ran
 
 
+def test_energies_and_grain_snapshots_from_the_view_are_the_attribute_paths(guard):
+    assert guard["energies_equal"] and guard["energy_terms_nonzero"] >= 8
+    assert guard["snapshot_equal"] and guard["rotation_nonzero"] > 10
+
+
 @pytest.mark.parametrize("field", ["pen", "shear_force"])
 def test_wrong_offset_at_start_fails_loudly_or_falls_back_with_a_warning(guard, field):
     assert "differs from the attribute read" in guard[f"wrong_{field}_view"]

@@ -1,5 +1,12 @@
-"""Per-step cost of the base case on YADE: the bare engine, and the engine + the failure check.
-Port-free: /usr/bin/python3 with YADE's python path (./shpb bench runs it).  Prints one JSON line."""
+"""Per-step cost on YADE: the bare engine, and the engine + the kit's per-step work (the failure
+check on every intact bond, the signals, the snapshots every output_interval: what a run records),
+through the fast path (yade_scripts/bond_view.py) and through the attribute path, in one process.
+CPU time (time.process_time), best of ``--repeat``; the load average is printed beside.
+Port-free: /usr/bin/python3 with YADE's python path (./shpb bench runs it).  Prints one JSON line.
+
+    bench_step.py [--resolution N] [--steps N] [--repeat N] [--set name=value ...]
+"""
+import argparse
 import json
 import os
 import sys
@@ -8,37 +15,92 @@ import time
 _here = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.dirname(_here), _here]
 
+import bond_view as BV  # noqa: E402
 import yade_adapter as Y  # noqa: E402
 from yade import O  # noqa: E402
 
 from shpbkit import model as M  # noqa: E402
-from shpbkit.params import DEFAULTS  # noqa: E402
-
-m = M.build_model(DEFAULTS)
-dt = M.time_step(m)
-n = int(DEFAULTS.duration / dt)
-res = {"steps": n, "dt_s": dt, "bodies": len(m.kind), "bonds": len(m.bond_index)}
+from shpbkit.params import parse_params  # noqa: E402
+from shpbkit.recording import Recording  # noqa: E402
 
 
-def timed(label, check=False, repeat=3):
-    """Best of `repeat`: YADE's own loop (O.run) without any Python hook, or the kit's loop
-    (O.step() from Python, then the failure check on every intact bond), as yade_adapter.run does."""
-    best = float("inf")
-    for _ in range(repeat):
+def load():
+    return float(open("/proc/loadavg").read().split()[0])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolution", type=int, default=None, help="specimen_resolution (default: the base case's)")
+    ap.add_argument("--steps", type=int, default=0, help="steps per timing (default: the whole run)")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="other model parameters")
+    a = ap.parse_args(argv)
+    values = dict(kv.split("=", 1) for kv in a.set)
+    if a.resolution:
+        values["specimen_resolution"] = a.resolution
+    t0 = time.process_time()
+    m = M.build_model(parse_params(values))
+    dt = M.time_step(m)
+    t_build = time.process_time() - t0
+    rec = Recording(m, dt)
+    n = min(a.steps, rec.n_steps) if a.steps else rec.n_steps
+    every = rec.every
+    res = {"resolution": m.params.specimen_resolution, "steps": n, "of_steps": rec.n_steps, "dt_s": dt,
+           "bodies": len(m.kind), "bonds": len(m.bond_index), "snapshot_every": every,
+           "build_and_dt_cpu_s": t_build, "load_start": load()}
+
+    def scene(reader):
+        os.environ[BV.ENV] = reader
+        t = time.process_time()
         sc = Y.Scene(m, dt)
         O.engines = [e for e in O.engines if e is not sc.runner]
-        t = time.perf_counter()
-        if check:
-            for _ in range(n):
-                O.step()
-                sc.check_bonds()
-        else:
-            O.run(n, True)
-        best = min(best, time.perf_counter() - t)
-    res[label] = 1e3 * best / n
+        return sc, time.process_time() - t
+
+    def kit_loop(sc):
+        """As the run's loop: step, check, signals every step, snapshot + energies every `every`."""
+        step = O.step
+        bodies = O.bodies
+        sig = {k: [0.0] * n for k in ("P1", "P2", "eps_i", "eps_t", "x1", "x2")}
+        for it in range(n):
+            step()
+            sc.check_bonds()
+            sig["eps_i"][it] = sc.link_force(sc.g_inc)
+            sig["eps_t"][it] = sc.link_force(sc.g_tr)
+            sig["P1"][it] = sc.face_force(sc.inc_face, -1.0)
+            sig["P2"][it] = sc.face_force(sc.tr_face, +1.0)
+            s1, s2 = bodies[sc.inc_face].state, bodies[sc.tr_face].state
+            sig["x1"][it] = s1.pos[0] - s1.vel[0] * dt
+            sig["x2"][it] = s2.pos[0] - s2.vel[0] * dt
+            if it % every == 0:
+                sc.grain_snapshot(dt)
+                sc.energies()
+        return len(sc.failures)
+
+    timings = {"bare": [], "view": [], "attributes": []}
+    scene_cpu = {}
+    failures = {}
+    for _ in range(a.repeat):
+        for label in ("bare", "view", "attributes"):
+            sc, scene_cpu[label] = scene("view" if label == "bare" else label)
+            t = time.process_time()
+            if label == "bare":
+                O.run(n, True)
+            else:
+                failures[label] = kit_loop(sc)
+            timings[label].append(time.process_time() - t)
+    best = {k: min(v) for k, v in timings.items()}
+    res.update({
+        "bare_ms_per_step": 1e3 * best["bare"] / n,
+        "kit_fast_ms_per_step": 1e3 * best["view"] / n,
+        "kit_attributes_ms_per_step": 1e3 * best["attributes"] / n,
+        "fast_over_bare": best["view"] / best["bare"] - 1.0,
+        "attributes_over_bare": best["attributes"] / best["bare"] - 1.0,
+        "scene_cpu_s": scene_cpu, "failures": failures, "load_end": load()})
+    if failures["view"] != failures["attributes"]:
+        raise SystemExit(f"bench_step: the fast path broke {failures['view']} bonds, the attribute path "
+                         f"{failures['attributes']}: they must agree")
+    print("RESULT " + json.dumps(res), flush=True)
 
 
-timed("bare_ms_per_step")
-timed("with_failure_check_ms_per_step", check=True)
-res["failure_check_over_bare"] = res["with_failure_check_ms_per_step"] / res["bare_ms_per_step"]
-print("RESULT " + json.dumps(res), flush=True)
+if __name__ == "__main__":
+    main()

@@ -40,6 +40,9 @@ ENV = "SHPB_YADE_BOND_READER"
 CHOICES = ("auto", "view", "attributes")
 CHECK_EVERY = 1000          # reads between two bitwise checks against the attributes
 SCAN_BYTES = 1024           # bytes of an object searched for a field
+USER_SPACE = 1 << 47        # bytes of a process's address space (x86-64): the widest window a view may span.
+# A window is a numpy array over [lowest field, highest field]: nothing is copied or mapped, and only
+# the fields' own addresses (each checked against /proc/self/maps) are ever read.
 _ADDR = re.compile(r"^<(\w+) instance at (0x[0-9a-fA-F]+)>$")
 _PEN = operator.attrgetter("penetrationDepth")
 _SHEAR = operator.attrgetter("shearForce")
@@ -286,8 +289,8 @@ class ViewReader(AttributeReader):
             return np.zeros(1), 0
         lo, hi = int(fields.min()), int(fields.max()) + 24
         nwords = (hi - lo) // 8
-        if nwords > 1 << 37:
-            raise LayoutError(f"the bonds span {hi - lo} bytes of address space (at most {8 << 37} allowed)")
+        if hi - lo > USER_SPACE:
+            raise LayoutError(f"the bonds span {hi - lo} bytes of address space (at most {USER_SPACE} allowed)")
         view = np.ctypeslib.as_array((ctypes.c_double * nwords).from_address(lo))
         view.flags.writeable = False
         return view, lo
@@ -313,6 +316,8 @@ class ViewReader(AttributeReader):
     def validate(self):
         """Bitwise equality of the view's values and the attribute reads, every selected bond."""
         self.checks += 1
+        if not self._n:
+            return
         pen_v, tau2_v = self._read()
         g = np.take(self._view, self._flat[self._n:])
         s = g.reshape(3, self._n).T
@@ -387,8 +392,8 @@ class Fields:
                 hi_all.append(int(a.max()) + 8 * w)
         lo = min(lo_all) if lo_all else 0
         nwords = ((max(hi_all) if hi_all else 8) - lo) // 8
-        if nwords > 1 << 37:
-            raise LayoutError(f"{cls} objects span {8 * nwords} bytes of address space (at most {8 << 37} allowed)")
+        if 8 * nwords > USER_SPACE:
+            raise LayoutError(f"{cls} objects span {8 * nwords} bytes of address space (at most {USER_SPACE} allowed)")
         if lo_all:
             self.view = np.ctypeslib.as_array((ctypes.c_double * nwords).from_address(lo))
             self.view.flags.writeable = False

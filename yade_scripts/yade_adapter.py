@@ -45,6 +45,7 @@ from shpbkit.results import write_run
 BIG = 1e30  # adhesion [N] of bonds that the engine must never break by itself
 _X, _Y, _Z = operator.itemgetter(0), operator.itemgetter(1), operator.itemgetter(2)
 _ID1, _ID2 = operator.attrgetter("id1"), operator.attrgetter("id2")
+_ORI, _ANGLE_AXIS = operator.attrgetter("ori"), operator.methodcaller("toAngleAxis")
 
 
 def engine_version() -> str:
@@ -155,6 +156,7 @@ class Scene:
                 (warn or bond_view._print_warning)(f"YADE state view off ({e}); energies and snapshots read "
                                                    f"through attributes (same numbers, slower)")
         self._energy_calls = 0
+        self._snapshot_calls = 0
 
     @staticmethod
     def bond(i, j, kn, ks, tan_phi):
@@ -289,6 +291,62 @@ class Scene:
             tot += f[0] if I_.id2 == body else -f[0]  # x-force on the face element
         return sign * tot
 
+    SNAPSHOT_CHECK_EVERY = 50   # grain_snapshot() calls between two bitwise checks of the fast path
+
+    def grain_snapshot(self, dt):
+        """The grains' state at the whole step, read just after YADE's step N: positions
+        x(N) = x(N+1) - v(N+1/2) dt, velocities v(N) = v(N+1/2) - F(N) dt/(2m) and rotations
+        phi(N) = phi(N+1) - w(N+1/2) dt, as arrays (G, 2), (G, 2), (G,) in the model's grain order.
+        From the state view when there is one (checked bit for bit against the attribute path at
+        the first and every SNAPSHOT_CHECK_EVERY-th call), else through attributes."""
+        if self._views is None or len(O.bodies) != self._nb:
+            return self._grain_snapshot_attributes(dt)
+        self._snapshot_calls += 1
+        fast = self._grain_snapshot_view(dt)
+        if self._snapshot_calls % self.SNAPSHOT_CHECK_EVERY == 1:
+            for name, a, b in zip(("position", "velocity", "rotation"), self._grain_snapshot_attributes(dt), fast):
+                if not np.array_equal(a.view(np.int64), b.view(np.int64)):
+                    raise bond_view.BondViewMismatch(
+                        f"state view: grain {name} differs from the attribute path's (call {self._snapshot_calls}); "
+                        f"set {bond_view.ENV}=attributes")
+        return fast
+
+    def _grain_snapshot_view(self, dt):
+        V = self._views
+        g = V["grain"]
+        sv = V["states"]
+        pos, vel, m = sv.get("pos", g), sv.get("vel", g), sv.get("mass", g)[:, 0]
+        w = sv.get("angVel", g)[:, 2]
+        forces = O.forces
+        fl = list(map(forces.f, g.tolist()))
+        n = len(g)
+        fx = np.fromiter(map(_X, fl), float, n)
+        fy = np.fromiter(map(_Y, fl), float, n)
+        P = np.empty((n, 2))
+        Vel = np.empty((n, 2))
+        P[:, 0] = pos[:, 0] - vel[:, 0] * dt
+        P[:, 1] = pos[:, 1] - vel[:, 1] * dt
+        Vel[:, 0] = vel[:, 0] - fx * dt / (2 * m)
+        Vel[:, 1] = vel[:, 1] - fy * dt / (2 * m)
+        states = V["grain_states"]
+        aa = list(map(_ANGLE_AXIS, map(_ORI, states)))
+        ang = np.fromiter(map(_X, aa), float, n)
+        axz = np.fromiter((a[1][2] for a in aa), float, n)
+        return P, Vel, ang * axz - w * dt
+
+    def _grain_snapshot_attributes(self, dt):
+        bodies, forces = O.bodies, O.forces
+        G = len(self.grains)
+        P, Vel, R = np.empty((G, 2)), np.empty((G, 2)), np.empty(G)
+        for n_, g in enumerate(self.grains):
+            st = bodies[g].state
+            v, f = st.vel, forces.f(g)
+            P[n_] = (st.pos[0] - v[0] * dt, st.pos[1] - v[1] * dt)
+            Vel[n_] = (v[0] - f[0] * dt / (2 * st.mass), v[1] - f[1] * dt / (2 * st.mass))
+            ang, ax = st.ori.toAngleAxis()
+            R[n_] = ang * ax[2] - st.angVel[2] * dt
+        return P, Vel, R
+
     # ---- energies -------------------------------------------------------------------------------
     ENERGY_CHECK_EVERY = 50   # energies() calls between two bitwise checks of the fast path
 
@@ -325,10 +383,10 @@ class Scene:
         code = np.array([I_.id1 * nb + I_.id2 for I_ in inters], dtype=np.int64)
         order = np.argsort(code, kind="stable")
         part = np.array([self.part[b] for b in range(nb)], dtype=np.int64)
-        grain = np.flatnonzero(part == M.GRAIN)
+        grain = np.array(self.grains, dtype=np.int64)
         return {"states": sv, "phys": pv, "codes": code[order], "slots": order, "n_links": len(self.links),
                 "part": part, "grain": grain, "other": np.flatnonzero(part != M.GRAIN),
-                "mass": sv.get("mass")[:, 0], "I2": sv.get("inertia")[:, 2]}
+                "grain_states": [states[b] for b in grain.tolist()]}
 
     def _energies_view(self):
         V = self._views
@@ -370,7 +428,8 @@ class Scene:
         hit = (codes[pos] == code) if len(codes) else np.zeros(n, bool)
         nl = V["n_links"]
         bond_k = slot - nl
-        hit &= (slot < nl) | self._alive[np.maximum(bond_k, 0)]   # a broken bond's phys may be new: attributes
+        alive = np.concatenate([self._alive, [False]])            # (index -1: no bonds at all)
+        hit &= (slot < nl) | alive[np.where(bond_k >= 0, bond_k, -1)]   # a broken bond's phys may be new
         ee = np.empty(n)
         if hit.any():
             pv = V["phys"]

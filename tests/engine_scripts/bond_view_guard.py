@@ -44,6 +44,14 @@ out["intact"] = int(len(sc._idx))
 out["failures"] = len(sc.failures)
 out["periodic_checks"] = sc.reader.checks
 out["nonzero_shear"] = int((tau2_a > 0).sum())
+# energies and grain snapshots: the view's arrays are the attribute path's, bit for bit
+ev, ea = sc._energies_view(), sc._energies_attributes()
+out["energies_equal"] = sorted(ev) == sorted(ea) and all(
+    np.float64(ev[k]).view(np.int64) == np.float64(ea[k]).view(np.int64) for k in ea)
+out["energy_terms_nonzero"] = sum(1 for k in ea if ea[k] != 0)
+sv, sa = sc._grain_snapshot_view(dt), sc._grain_snapshot_attributes(dt)
+out["snapshot_equal"] = all(np.array_equal(a.view(np.int64), b.view(np.int64)) for a, b in zip(sv, sa))
+out["rotation_nonzero"] = int((sa[2] != 0).sum())
 
 # a wrong offset at start
 good = BV.discover_offsets
