@@ -70,7 +70,39 @@ def _print_steps(b, file):
     print(f"  load average           {b['load_start']:.1f} .. {b['load_end']:.1f}", file=file)
 
 
+def bench_stability(sizes=(100, 1000, 10_000, 100_000)) -> list:
+    """Wall times [s] of the model build, the stiffness assembly and the eigenvalue step of the
+    critical time step (shpbkit.stability) per bar_elements."""
+    import math
+    from .model import build_model
+    from .params import DEFAULTS
+    from .stability import assemble, max_eigenvalue
+    out = []
+    for N in sizes:
+        t0 = time.perf_counter()
+        m = build_model(DEFAULTS.replace(bar_elements=N))
+        t1 = time.perf_counter()
+        K, M = assemble(m)
+        t2 = time.perf_counter()
+        w2, info = max_eigenvalue(K, M)
+        t3 = time.perf_counter()
+        out.append(dict(bar_elements=N, dof=len(M), nnz=K.nnz, build_s=t1 - t0, assemble_s=t2 - t1,
+                        eigen_s=t3 - t2, method=info["method"], critical_dt_s=2.0 / math.sqrt(w2)))
+    return out
+
+
+def _print_stability(rows) -> None:
+    print(f"{'bar_elements':>12} {'DOFs':>8} {'nnz(K)':>9} {'build [s]':>10} {'assemble [s]':>13} "
+          f"{'eigen [s]':>10} {'method':>10} {'critical dt [s]':>16}")
+    for r in rows:
+        print(f"{r['bar_elements']:>12d} {r['dof']:>8d} {r['nnz']:>9d} {r['build_s']:>10.3f} "
+              f"{r['assemble_s']:>13.3f} {r['eigen_s']:>10.3f} {r['method']:>10} {r['critical_dt_s']:>16.9e}")
+
+
 def cmd_bench(args) -> int:
+    if args.stability:
+        _print_stability(bench_stability())
+        return 0
     if args.resolution:   # cost against size (shpbkit/resolution.py, docs/resolution.md)
         from .engines import parse_options
         from .resolution import bench_resolutions, parse_list
@@ -111,6 +143,9 @@ def register(sub):
                        description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     b.add_argument("--repeat", type=int, default=3, help="repetitions of the base-case run (best is kept)")
     b.add_argument("--table1", action="store_true", help="also time the full Table I sweep")
+    b.add_argument("--stability", action="store_true",
+                   help="only the critical time step's cost (model build, assembly, eigenvalue) for 10^2..10^5 "
+                        "bar elements")
     b.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="jobs for --table1")
     b.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="with --table1: every row with N seeds (target: 8 seeds, 168 runs, in 5 minutes)")

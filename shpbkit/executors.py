@@ -131,7 +131,6 @@ class LocalExecutor:
             f.result()
 
     def interrupt(self) -> None:
-        from .sweep import _own_children
         for pid in _own_children():        # only the engine processes this sweep started
             try:
                 os.kill(pid, signal.SIGTERM)
@@ -469,3 +468,16 @@ def stop_engines(token: str) -> int:
                 except OSError:
                     pass
     return n
+
+
+def _own_children() -> List[int]:
+    """Pids of this process's direct children (the engine processes run_case started)."""
+    pids = []
+    base = f"/proc/{os.getpid()}/task"
+    try:
+        for t in os.listdir(base):
+            with open(os.path.join(base, t, "children")) as fh:
+                pids += [int(x) for x in fh.read().split()]
+    except OSError:
+        pass
+    return sorted(set(pids))

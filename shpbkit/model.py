@@ -21,21 +21,9 @@ from .params import READINGS, Params
 from . import calibration
 
 from .kinds import (BAR_CONTACT, BOND_AB, BOND_BD, FACE_CONTACT, GRAIN, INCIDENT, INTERACTION_NAMES,  # noqa: F401
-                    KIND_NAMES, LINK, STRIKER, STRIKER_CONTACT, TRANSMITTED)
+                    KIND_NAMES, LINK, STRIKER, STRIKER_CONTACT, TRANSMITTED, bond_counts, grain_count)
 
 N_SIDE = 7  # 7x7 corner grains + 6x6 centre grains = 85 (the default specimen_resolution)
-
-
-def grain_count(n_side: int) -> int:
-    """Grains of the centred square lattice with n_side corner grains per side: n^2 + (n-1)^2."""
-    return n_side ** 2 + (n_side - 1) ** 2
-
-
-def bond_counts(n_side: int):
-    """(a-b, b-d) bond counts of the lattice: 4 (n-1)^2 diagonal a-b bonds (four per centre grain) and
-    2 (n-1)^2 b-d bonds along x (n rows of corner grains with n-1 pairs each, n-1 rows of centre
-    grains with n-2 pairs each)."""
-    return 4 * (n_side - 1) ** 2, 2 * (n_side - 1) ** 2
 
 
 @dataclass(frozen=True)

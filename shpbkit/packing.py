@@ -25,11 +25,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
-import tempfile
 from typing import Dict
 
 import numpy as np
+
+from .kinds import grain_count
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -45,7 +45,6 @@ VERSION = 1          # of pack.py's procedure (part of the key)
 
 def spec(p) -> Dict:
     """The inputs of the packing of parameters ``p`` (what pack.py gets)."""
-    from .model import grain_count
     L = float(p.specimen_length)
     return {"num": grain_count(p.specimen_resolution), "width": L, "height": L, "rel_fuzz": REL_FUZZ,
             "phi0": PHI0, "seed": int(p.packing_seed), "version": VERSION}
@@ -68,76 +67,18 @@ def path(p) -> str:
     return os.path.join(os.path.expanduser("~"), ".cache", "shpb-kit", "packings", name)
 
 
-TMP_PREFIX = "shpb-pack-"
-
-
-def _die_with_parent() -> None:
-    """In the pack.py child: SIGKILL when the process that started it dies (also by SIGKILL), so
-    that no pack.py is orphaned."""
-    import ctypes
-    import signal
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
-def clean_stale_tmp(base: str = None) -> list:
-    """Remove the shpb-pack-PID-* folders of packers that were killed (PID no longer running)."""
-    from postprocess.schema import pid_alive
-    import shutil
-    base = base or tempfile.gettempdir()
-    gone = []
-    try:
-        names = os.listdir(base)
-    except OSError:
-        return gone
-    for n in names:
-        parts = n[len(TMP_PREFIX):].split("-", 1)
-        if not n.startswith(TMP_PREFIX) or not parts[0].isdigit():
-            continue
-        pid = int(parts[0])
-        if pid == os.getpid() or pid_alive(pid):
-            continue
-        full = os.path.join(base, n)
-        if os.path.isdir(full) and not os.path.islink(full):
-            shutil.rmtree(full, ignore_errors=True)
-            gone.append(n)
-    return gone
-
-
-def make(p, quiet: bool = True) -> str:
-    """Run yade_scripts/pack.py for ``p`` (if its file is not there yet, or the cached one is not a
-    readable packing: it is made again); returns the file's path.  The file is written atomically
-    (postprocess.schema.atomic_text: fsync, ordinary permissions, nothing left on a full disk); the
-    child dies with this process; the temporary folders of killed packers are removed."""
-    out = path(p)
-    if os.path.exists(out):
-        why = _unreadable(out)
-        if why is None:
-            return out
-        if os.path.dirname(out) == FOLDER:      # a shipped packing is never replaced silently
-            from .errors import KitError
-            raise KitError(f"{out}: the shipped packing is not readable ({why}), not allowed: expected the file "
-                           f"as shipped (git checkout {os.path.relpath(out, ROOT)})")
-    from .engines import PYTHON, engine_env
-    from .errors import EngineError
-    from postprocess.schema import atomic_text
-    os.makedirs(os.path.dirname(out), exist_ok=True)
-    clean_stale_tmp()
-    with tempfile.TemporaryDirectory(prefix=f"{TMP_PREFIX}{os.getpid()}-") as tmp:
-        sp_file, res = os.path.join(tmp, "spec.json"), os.path.join(tmp, "packing.json")
-        with open(sp_file, "w") as f:
-            json.dump(spec(p), f)
-        proc = subprocess.run([PYTHON, SCRIPT, sp_file, res], cwd=tmp, env=engine_env("yade"),
-                              capture_output=True, text=True, preexec_fn=_die_with_parent)
-        if proc.returncode != 0 or not os.path.exists(res):
-            tail = [l for l in (proc.stdout + proc.stderr).splitlines() if l.strip()]
-            raise EngineError("yade", SCRIPT, tmp, proc.returncode, tail[-1] if tail else "no output")
-        doc = json.load(open(res))
-    doc["spec"] = spec(p)
-    atomic_text(out, json.dumps(doc, sort_keys=True))
-    return out
+def ready(p) -> str:
+    """The packing file of ``p`` if it is there and readable; else a KitError that says how it is
+    made (``./shpb pack``; ``./shpb run`` and ``./shpb sweep`` make it first,
+    shpbkit.engines.packer: making one runs YADE, which this module never does)."""
+    from .errors import KitError
+    f = path(p)
+    why = _unreadable(f) if os.path.exists(f) else "not made yet"
+    if why is not None:
+        raise KitError(f"the packing of specimen_resolution={p.specimen_resolution} packing_seed={p.packing_seed} "
+                       f"({f}): {why}; expected a packing made by ./shpb pack --set specimen_resolution="
+                       f"{p.specimen_resolution} --set packing_seed={p.packing_seed}")
+    return f
 
 
 def _read(f: str) -> Dict:
@@ -204,8 +145,8 @@ _CACHE: Dict[str, Dict] = {}
 
 
 def load(p) -> Dict:
-    """The arranged packing of ``p`` (made on first use)."""
-    f = make(p)
+    """The arranged packing of ``p`` (its file made beforehand: :func:`ready`)."""
+    f = ready(p)
     if f not in _CACHE:
         doc = _read(f)
         _CACHE[f] = dict(arrange(doc["x"], doc["y"], doc["r"], float(p.specimen_length)),

@@ -230,11 +230,12 @@ def cmd_resolution(args) -> int:
 
 def cmd_pack(args) -> int:
     from . import packing
+    from .engines.packer import make
     from .params import parse_assignments
     p = parse_assignments((args.set or []) + ["specimen=packing"]) if not any(
         s.startswith("specimen=") for s in args.set or []) else parse_assignments(args.set)
     t = time.time()
-    f = packing.make(p)
+    f = make(p)
     pk = packing.load(p)
     sys.stderr.write(f"{f}: {len(pk['radius'])} grains, {len(pk['bonds'])} bonds, solid fraction "
                      f"{pk['solid_fraction']:.3f} [-], {time.time() - t:.1f} s\n")

@@ -20,14 +20,12 @@ interactions) and finds omega_max^2 three ways:
   whose top eigenvalues are clustered; for such a chain the bound is within (pi/2n)^2 relative of
   the exact value).
 
-``/usr/bin/python3 -m shpbkit.stability --bench`` prints the time of each step for
+``./shpb bench --stability`` (shpbkit.bench) prints the time of each step for
 bar_elements = 100, 1000, 10^4, 10^5.
 """
 from __future__ import annotations
 
 import math
-import sys
-import time
 from typing import Dict, Tuple
 
 import numpy as np
@@ -196,40 +194,3 @@ def critical_time_step(model, method: str = "auto") -> float:
         cache["critical_dt"] = 2.0 / math.sqrt(w2)
         cache["critical_dt_info"] = info
     return cache["critical_dt"]
-
-
-# ---------------------------------------------------------------------------------------------------
-def bench(sizes=(100, 1000, 10_000, 100_000)) -> list:
-    """Wall times [s] of the model build, the assembly and the eigenvalue step per bar_elements."""
-    from .model import build_model
-    from .params import DEFAULTS
-    out = []
-    for N in sizes:
-        t0 = time.perf_counter()
-        m = build_model(DEFAULTS.replace(bar_elements=N))
-        t1 = time.perf_counter()
-        K, M = assemble(m)
-        t2 = time.perf_counter()
-        w2, info = max_eigenvalue(K, M)
-        t3 = time.perf_counter()
-        out.append(dict(bar_elements=N, dof=len(M), nnz=K.nnz, build_s=t1 - t0, assemble_s=t2 - t1,
-                        eigen_s=t3 - t2, method=info["method"], critical_dt_s=2.0 / math.sqrt(w2)))
-    return out
-
-
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv != ["--bench"]:
-        print(f"arguments: {' '.join(argv) or '(none)'!s} not allowed; the only one is --bench "
-              "(python3 -m shpbkit.stability --bench)", file=sys.stderr)
-        return 2
-    print(f"{'bar_elements':>12} {'DOFs':>8} {'nnz(K)':>9} {'build [s]':>10} {'assemble [s]':>13} "
-          f"{'eigen [s]':>10} {'method':>10} {'critical dt [s]':>16}")
-    for r in bench():
-        print(f"{r['bar_elements']:>12d} {r['dof']:>8d} {r['nnz']:>9d} {r['build_s']:>10.3f} "
-              f"{r['assemble_s']:>13.3f} {r['eigen_s']:>10.3f} {r['method']:>10} {r['critical_dt_s']:>16.9e}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -317,6 +317,8 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
                 from .engines import DEFAULT_OPTIONS
                 # what the engine cannot do is refused before anything runs
                 get_engine(engine).check(p, DEFAULT_OPTIONS if options is None else options)
+                from .engines.packer import ensure
+                ensure(p)          # a packing is made (by YADE) before a model is built of it
                 m = build_model(p)
                 from .model import check_work
                 # dt against the critical step; a run whose result could not be read back is refused
@@ -405,19 +407,6 @@ def _hms(s: float) -> str:
 
 
 _PCT = re.compile(r"PROGRESS\s+([0-9.]+)%")
-
-
-def _own_children() -> List[int]:
-    """Pids of this process's direct children (the engine processes run_case started)."""
-    pids = []
-    base = f"/proc/{os.getpid()}/task"
-    try:
-        for t in os.listdir(base):
-            with open(os.path.join(base, t, "children")) as fh:
-                pids += [int(x) for x in fh.read().split()]
-    except OSError:
-        pass
-    return sorted(set(pids))
 
 
 def _identity(path: str):

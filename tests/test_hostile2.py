@@ -545,6 +545,7 @@ def test_a_packing_without_calibration_is_refused_before_it_is_built(tmp_path):
 def _fake_pack(tmp_path, monkeypatch, calls):
     import subprocess as sp
     from shpbkit import packing
+    from shpbkit.engines import packer
 
     def run(argv, **kw):
         calls.append(argv)
@@ -552,42 +553,42 @@ def _fake_pack(tmp_path, monkeypatch, calls):
         with open(argv[-1], "w") as f:
             json.dump(doc, f)
         return sp.CompletedProcess(argv, 0, "", "")
-    monkeypatch.setattr(packing.subprocess, "run", run)
+    monkeypatch.setattr(packer.subprocess, "run", run)
     monkeypatch.setenv("SHPB_PACKINGS", str(tmp_path / "pk"))
-    return packing
+    return packing, packer
 
 
 def test_a_corrupt_packing_cache_is_made_again_with_ordinary_permissions(tmp_path, monkeypatch):
     from shpbkit.params import parse_assignments
     calls = []
-    packing = _fake_pack(tmp_path, monkeypatch, calls)
+    packing, packer = _fake_pack(tmp_path, monkeypatch, calls)
     p = parse_assignments(["specimen=packing", "specimen_resolution=49"])
     f = packing.path(p)
     os.makedirs(os.path.dirname(f))
     open(f, "w").write('{"x": [1, 2')                     # cut off while written by an old kit
-    assert packing.make(p) == f and len(calls) == 1
+    assert packer.make(p) == f and len(calls) == 1
     assert json.load(open(f))["spec"] == packing.spec(p)
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(os.stat(f).st_mode) == 0o666 & ~umask
     assert sorted(os.listdir(os.path.dirname(f))) == [os.path.basename(f)]
-    assert packing.make(p) == f and len(calls) == 1        # a good cache is used as it is
+    assert packer.make(p) == f and len(calls) == 1        # a good cache is used as it is
 
 
 def test_packer_temp_folders_of_killed_packers_are_removed_and_the_child_dies_with_its_parent(tmp_path):
-    from shpbkit import packing
+    from shpbkit.engines import packer
     dead = tmp_path / "shpb-pack-999999999-abc"
     dead.mkdir()
     (dead / "spec.json").write_text("{}")
     mine = tmp_path / f"shpb-pack-{os.getpid()}-abc"
     mine.mkdir()
-    assert packing.clean_stale_tmp(str(tmp_path)) == [dead.name] and mine.exists()
+    assert packer.clean_stale_tmp(str(tmp_path)) == [dead.name] and mine.exists()
     sleeper = tmp_path / "sleep.py"
     sleeper.write_text("import os, sys, time\nopen(sys.argv[0] + '.pid', 'w').write(str(os.getpid()))\n"
                        "time.sleep(120)\n")
     code = ("import sys; from shpbkit import packing; packing.SCRIPT = sys.argv[1]\n"
-            "from shpbkit.params import parse_assignments\n"
-            "packing.make(parse_assignments(['specimen=packing', 'specimen_resolution=49']))\n")
+            "from shpbkit.params import parse_assignments\nfrom shpbkit.engines import packer\n"
+            "packer.make(parse_assignments(['specimen=packing', 'specimen_resolution=49']))\n")
     env = dict(os.environ, SHPB_PACKINGS=str(tmp_path / "pk"), TMPDIR=str(tmp_path),
                PYTHONPATH=os.path.dirname(SHPB))
     parent = subprocess.Popen([sys.executable, "-c", code, str(sleeper)], env=env, cwd=os.path.dirname(SHPB))

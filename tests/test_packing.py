@@ -10,6 +10,7 @@ import pytest
 
 from shpbkit import model as M
 from shpbkit import packing as PK
+from shpbkit.engines.packer import make
 from shpbkit.params import parse_params
 
 UNIT = {"c_K": 1.0, "c_S": 1.0}
@@ -25,7 +26,7 @@ def test_packing_is_deterministic_per_seed(tmp_path, monkeypatch, yade_available
     files = []
     for k, seed in enumerate((3, 3, 4)):
         monkeypatch.setenv("SHPB_PACKINGS", str(tmp_path / f"f{k}"))
-        files.append(open(PK.make(packed(3, seed))).read())
+        files.append(open(make(packed(3, seed))).read())
     assert files[0] == files[1]
     assert files[0] != files[2]
     d = json.loads(files[0])

@@ -199,8 +199,12 @@ def test_hundred_thousand_bar_elements():
     assert dt >= chain * (1 - 1e-6)
 
 
-def test_bench_command_rejects_unknown_argument():
-    p = subprocess.run([sys.executable, "-m", "shpbkit.stability", "--fast"], cwd=ROOT,
-                       capture_output=True, text=True)
-    assert p.returncode == 2
-    assert p.stderr.strip().count("\n") == 0 and "--fast" in p.stderr and "--bench" in p.stderr
+def test_the_stability_benchmark_times_the_same_critical_step_the_runs_use():
+    """./shpb bench --stability (shpbkit.bench.bench_stability): its critical step is the model's."""
+    from shpbkit.bench import bench_stability
+    from shpbkit.model import build_model, critical_time_step
+    from shpbkit.params import DEFAULTS
+    (row,) = bench_stability((200,))
+    assert row["bar_elements"] == 200 and row["method"] == "dense"
+    assert math.isclose(row["critical_dt_s"], critical_time_step(build_model(DEFAULTS.replace(bar_elements=200))),
+                        rel_tol=1e-12)

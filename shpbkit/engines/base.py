@@ -11,6 +11,7 @@ from typing import Dict, FrozenSet, Iterable, List, Optional, Tuple
 from ..errors import OptionError, ParameterError, UnknownEngine
 from ..params import Params
 from ..validation import check, coerce, spec
+from .messages import JOB_ENV
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PYTHON = os.environ.get("SHPB_ENGINE_PYTHON", "/usr/bin/python3")
@@ -267,6 +268,19 @@ def python_env(extra_paths: Iterable[str] = ()) -> Dict[str, str]:
     env["PYTHONPATH"] = os.pathsep.join(paths + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["OMP_NUM_THREADS"] = "1"
     env["PYTHONSAFEPATH"] = "1"     # the engine process's folder (the result's) is not on its module path
+    return env
+
+
+PARENT_ENV = "SHPB_PARENT_PID"
+
+
+def engine_env(engine, options: EngineOptions = DEFAULT_OPTIONS) -> Dict[str, str]:
+    """The environment of an engine process: the kit on PYTHONPATH, the engine's own variables."""
+    eng = get_engine(engine) if isinstance(engine, str) else engine
+    env = python_env(eng.python_paths())
+    env.update(eng.environment(options))
+    env[PARENT_ENV] = str(os.getpid())
+    env.pop(JOB_ENV, None)          # an MPI rank's job never leaks into a new process
     return env
 
 

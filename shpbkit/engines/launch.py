@@ -26,24 +26,13 @@ from ..params import DEFAULTS, Params
 from . import messages as MSG
 from .base import DEFAULT_OPTIONS, PERSISTENT, EngineOptions, python_env, refuse_retired_env, user_command
 
-PARENT_ENV = "SHPB_PARENT_PID"
+from .base import PARENT_ENV, engine_env  # noqa: E402,F401
 
 
 def changed(p: Params) -> Dict:
     """Parameters that differ from the defaults."""
     d, base = p.to_dict(), DEFAULTS.to_dict()
     return {k: v for k, v in d.items() if v != base[k]}
-
-
-def engine_env(engine, options: EngineOptions = DEFAULT_OPTIONS) -> Dict[str, str]:
-    """The environment of an engine process: the kit on PYTHONPATH, the engine's own variables."""
-    from .base import get_engine
-    eng = get_engine(engine) if isinstance(engine, str) else engine
-    env = python_env(eng.python_paths())
-    env.update(eng.environment(options))
-    env[PARENT_ENV] = str(os.getpid())
-    env.pop(MSG.JOB_ENV, None)
-    return env
 
 
 def prepare(p: Params, engine="yade", options: Optional[EngineOptions] = None):
@@ -56,6 +45,8 @@ def prepare(p: Params, engine="yade", options: Optional[EngineOptions] = None):
     eng = get_engine(engine) if isinstance(engine, str) else engine
     options = DEFAULT_OPTIONS if options is None else options
     eng.check(p, options)
+    from .packer import ensure
+    ensure(p)                 # a packing is made (by YADE) before the model is built of it
     model = build_model(p)
     if p.dt > 0:
         # ParameterError if dt is above the critical step.  (The default dt, dt_safety times the
