@@ -19,8 +19,9 @@ run: deps
 test: deps
 	$(PY) -m pytest -q -ra tests
 
+# the in-process tier: no engine, no process started, no fuzzing (tests/conftest.py sets the marks)
 test-fast: deps
-	$(PY) -m pytest -q -ra -m "not slow" tests
+	$(PY) -m pytest -q -ra -m "not engine and not process and not heavy" tests
 
 # the run report as a real browser shows it (Debian's chromium, headless): results/base/report/screenshot.png
 screenshot: run

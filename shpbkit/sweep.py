@@ -184,9 +184,9 @@ def result_problem(path: str, trust: bool = True, _calib: Optional[Dict] = None)
         return f"not a valid result file ({e})"
     if source != "simulation":
         return f"a {source!r} record, not a run"
-    from .engines import ENGINES, EngineOptions
-    if engine not in ENGINES:
-        return f"made by engine {engine!r}, not one of {', '.join(ENGINES)}"
+    from .engines import REGISTRY, EngineOptions
+    if engine not in REGISTRY:
+        return f"made by engine {engine!r}, not one of {', '.join(REGISTRY)}"
     try:
         p = parse_params(stored)
         options = EngineOptions.from_dict(eopts) if isinstance(eopts, dict) else None
@@ -482,10 +482,10 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
     address (tcp://HOST:PORT) to run every run on that cluster instead of the local pool
     (shpbkit.executors, docs/cluster.md).  Returns the sweep summary dict (also written to
     DIR/sweep.json); ``summary['failed']`` lists the failed runs."""
-    from .engines import REGISTRY as ENGINES
+    from .engines import REGISTRY
     from .executors import check_address, make_executor
-    if engine not in ENGINES:
-        raise SweepError(f"engine {engine!r} is not known: expected one of {', '.join(ENGINES)}")
+    if engine not in REGISTRY:
+        raise SweepError(f"engine {engine!r} is not known: expected one of {', '.join(REGISTRY)}")
     if jobs is not None and jobs < 1:
         raise SweepError(f"--jobs {jobs}: expected at least 1")
     if scheduler is not None:
@@ -734,7 +734,7 @@ def cmd_sweep(args) -> int:
 
 
 def register(sub):
-    from .engines import REGISTRY as ENGINES
+    from .engines import REGISTRY
     s = sub.add_parser(
         "sweep", help="run a yade-batch table port-free, N jobs at once, resumable; summary CSV/JSON and Figs. 6, 7",
         description="Run every row of a yade-batch parameter table (e.g. yade_scripts/table1.table, the paper's "
@@ -756,7 +756,7 @@ def register(sub):
     s.add_argument("--out", required=True, metavar="DIR", help="sweep folder (created; reused to resume)")
     s.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
                    help=f"runs at once (default: the number of cores, {len(os.sched_getaffinity(0))})")
-    s.add_argument("--engine", default="yade", choices=sorted(ENGINES), help="DEM engine (default yade)")
+    s.add_argument("--engine", default="yade", choices=sorted(REGISTRY), help="DEM engine (default yade)")
     s.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                    help="run every run as a task on the Dask distributed cluster whose scheduler is there (the "
                         "sweep folder must be on a file system the workers share; with --jobs N: at most N tasks "

@@ -53,10 +53,41 @@ def runs(tmp_path_factory, yade_available):
 ENGINE_FIXTURES = {"runs", "yade_available"}
 
 
+# what starts a process in a test's own code or in the module helpers it calls
+PROCESS_WORDS = ("subprocess.", "Popen(", "shpb(", "os.system(", "pip(", "venv")
+
+
+def _starts_processes(func, seen=None) -> bool:
+    """True if ``func``'s source, or that of a module-level helper of its module that it names
+    (followed to depth 3), starts a process."""
+    import inspect
+    seen = set() if seen is None else seen
+    if func in seen or len(seen) > 3:
+        return False
+    seen.add(func)
+    try:
+        src = inspect.getsource(func)
+    except (OSError, TypeError):
+        return True          # cannot tell: not fast
+    if any(w in src for w in PROCESS_WORDS):
+        return True
+    mod = inspect.getmodule(func)
+    for name, obj in vars(mod).items() if mod else ():
+        if inspect.isfunction(obj) and obj.__module__ == mod.__name__ and obj is not func \
+                and (name + "(") in src and _starts_processes(obj, seen):
+            return True
+    return False
+
+
 def pytest_collection_modifyitems(config, items):
     """Mark every test that runs an engine (it uses an engine fixture, or it is marked slow) with
-    ``engine``, so that ``-m "not engine"`` selects exactly the tests that need no engine."""
+    ``engine``, so that ``-m "not engine"`` selects exactly the tests that need no engine; and
+    every test that starts a process (the kit's command line, pip, an engine script) with
+    ``process``: ``make test-fast`` runs the rest, the in-process tests, in well under a minute."""
     for it in items:
         uses = ENGINE_FIXTURES & set(getattr(it, "fixturenames", ()))
         if (uses or "slow" in it.keywords) and "engine" not in it.keywords:
             it.add_marker(pytest.mark.engine)
+        fn = getattr(it, "function", None)
+        if "engine" in it.keywords or fn is None or _starts_processes(fn):
+            it.add_marker(pytest.mark.process)

@@ -19,6 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import synthetic as syn
+
+pytestmark = pytest.mark.heavy   # thousands of generated inputs: the full tier, not make test-fast
 from postprocess import schema
 from postprocess.cli import main as post_main
 

@@ -101,15 +101,40 @@ def test_engine_tests_are_marked_by_their_fixtures(tmp_path):
     assert listed == ["test_plain"], r.stdout + r.stderr
 
 
+def test_tests_that_start_a_process_are_marked_for_the_fast_tier(tmp_path):
+    """conftest's collection hook marks ``process`` every test that starts a process in its own code
+    or in a module helper it calls (two levels down), so that ``make test-fast`` runs only
+    in-process tests."""
+    d = tmp_path / "tests"
+    d.mkdir()
+    shutil.copy(os.path.join(ROOT, "tests", "conftest.py"), d / "conftest.py")
+    (d / "test_y.py").write_text(
+        "import subprocess\n\n"
+        "def cli(*a):\n    return subprocess.run(['true', *a])\n\n"
+        "def via(*a):\n    return cli(*a)\n\n"
+        "def arithmetic(x):\n    return x + 1\n\n"
+        "def test_in_process():\n    assert arithmetic(1) == 2\n\n"
+        "def test_direct():\n    subprocess.run(['true'])\n\n"
+        "def test_helper():\n    cli()\n\n"
+        "def test_helper_of_helper():\n    via()\n")
+    (tmp_path / "pytest.ini").write_text("[pytest]\nmarkers =\n    engine: e\n    slow: s\n    process: p\n")
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    r = subprocess.run(["/usr/bin/python3", "-m", "pytest", "-q", "--co", "-m", "not process", str(d)],
+                       capture_output=True, text=True, cwd=str(tmp_path), env=env, timeout=120)
+    listed = [x.split("::")[-1] for x in r.stdout.splitlines() if "::" in x]
+    assert listed == ["test_in_process"], r.stdout + r.stderr
+
+
 def test_the_sweep_module_only_plans_runs_and_resumes():
-    """shpbkit/sweep.py hands everything made from result files to the postprocessor: it defines
-    no summary, figure, HTML or findings code and imports no CSV, HTML or plotting module (h5py it
-    may: resume reads a file's provenance)."""
+    """shpbkit/sweep.py hands everything made from result files to the postprocessor: of it, it
+    imports only the file layer (postprocess.schema) and the sweep report's entry points
+    (postprocess.sweep_report); no CSV, HTML, plotting or numeric module; and it writes no page
+    itself (no HTML or markdown heading in its strings)."""
     path = os.path.join(ROOT, "shpbkit", "sweep.py")
     tree = ast.parse(open(path, encoding="utf-8").read())
-    defined = {n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
-    moved = {"fracture_pattern", "make_figures", "report_dir", "load_sweep", "findings_markdown", "_trend",
-             "_spearman", "_grows", "reference", "swept_keys", "series", "_atomic"}
-    assert defined & moved == set()
-    mods = {m.split(".")[0] for m in imported_modules(path)}
-    assert mods & {"csv", "html", "matplotlib", "numpy"} == set()
+    mods = imported_modules(path)
+    post = {m for m in mods if m.split(".")[0] == "postprocess"}
+    assert post and post <= {"postprocess.schema", "postprocess.sweep_report"}, post
+    assert {m.split(".")[0] for m in mods} & {"csv", "html", "matplotlib", "numpy"} == set()
+    strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)]
+    assert not [t for t in strings if "<html" in t.lower() or "<table" in t.lower() or t.lstrip().startswith("## ")]

@@ -183,6 +183,7 @@ def test_model_delegates_and_caches(base):
     np.testing.assert_array_equal(Kd, dense_reference(m)[0])
 
 
+@pytest.mark.heavy
 def test_hundred_thousand_bar_elements():
     """Size sanity check (no timing): 2 x 10^5 bar elements assemble into O(n) non-zeros and the step
     lies in the bracket of the bare striker + incident chain (a principal part of the system, so
