@@ -19,11 +19,14 @@ Layout of DIR::
     fig6_KEY.png, fig7_KEY.png   Figs. 6 and 7 for each swept parameter
     report/report.html     ``./shpb report DIR`` (postprocess.sweep_report.report_dir)
 
-KEY is the first 16 hex digits of the SHA-256 of the canonical JSON of the run's *complete*
-parameters (defaults included) and the engine, so a run is recognised by what it computes, not by
-its description or its line: a rerun skips every row whose ``runs/KEY.h5`` is a result file this
-kit would write now (:func:`finished`: schema, data checksum, parameters, engine, engine version,
-kit version, calibration).  ``--force`` reruns every row; each old result stays until its rerun
+KEY is the first 16 hex digits of the SHA-256 of the canonical JSON of the run's parameters
+(every one, except the later keys of shpbkit.params.LATER_KEYS while they hold their default, so
+that the keys of older sweeps stay valid), the engine and its non-default options, so a run is
+recognised by what it computes, not by its description or its line: a rerun skips every row whose
+``runs/KEY.h5`` is a result file this kit would write now (:func:`finished`: schema, data
+checksum, parameters, engine, engine version, the fingerprint of the sources that compute a run
+(``physics_sha256``, shpbkit/fingerprint.py; not the commit: a commit to the docs or the batch
+tools reruns nothing), calibration).  ``--force`` reruns every row; each old result stays until its rerun
 replaces it.  Anything else in ``runs/`` (temporary
 ``.*.part`` files of a killed writer, ``*.running.log``) is never taken for a result.
 """
@@ -743,7 +746,8 @@ def register(sub):
                     "bad value is one line on stderr, exit status 2, nothing runs.  Resumable: a rerun skips every "
                     "run whose result is already in DIR/runs, recognised by its complete parameters (file name = "
                     "hash of the parameters and the engine, and the parameters stored in the file), not by its "
-                    "name, and only if its data checksum, kit commit, engine version and calibration are this "
+                    "name, and only if its data checksum, the fingerprint of the sources that compute a run (physics_sha256, not the "
+                    "commit), engine version and calibration are this "
                     "kit's (docs/sweep.md); a run killed midway leaves no result.  A failing run is reported "
                     "with its log and the "
                     "others go on (exit status 1 at the end).  Writes DIR/sweep.csv and DIR/sweep.json (a row per "
