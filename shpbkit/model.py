@@ -11,6 +11,8 @@ incident bar occupies 0 <= x <= l, its specimen face is at x = l.
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
@@ -202,6 +204,25 @@ def packing_section_factor(pos: np.ndarray, pairs: np.ndarray, x_mid: float) -> 
 
 
 def build_model(p: Params, calib: Dict | None = None) -> Model:
+    """The model of ``p``: built once per process and parameter set (the launcher's checks, the
+    sweep's plan and the engine process's run share it, and with it its critical time step), its
+    arrays read-only.  With ``calib`` (the calibration itself) a fresh, private model."""
+    if calib is not None:
+        return _build_model(p, calib)
+    return _shared_model(p)
+
+
+@functools.lru_cache(maxsize=32)
+def _shared_model(p: Params) -> Model:
+    m = _build_model(p)
+    for f in dataclasses.fields(m):
+        v = getattr(m, f.name)
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    return m
+
+
+def _build_model(p: Params, calib: Dict | None = None) -> Model:
     """Assemble the whole model from the parameters.
 
     The lattice's contact stiffness and strength come from the stored quasi-static calibration

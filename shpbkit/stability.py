@@ -25,6 +25,7 @@ bar_elements = 100, 1000, 10^4, 10^5.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Dict, Tuple
 
@@ -183,6 +184,48 @@ def max_eigenvalue(K: sp.csr_matrix, M: np.ndarray, method: str = "auto", tol: f
     return w2, info
 
 
+_OPENBLAS: list = []
+
+
+def _openblas_libraries() -> list:
+    """The OpenBLAS libraries loaded in this process (ctypes handles), found in /proc/self/maps."""
+    if not _OPENBLAS:
+        import ctypes
+        import re
+        try:
+            maps = open("/proc/self/maps").read()
+        except OSError:
+            maps = ""
+        libs = []
+        for path in sorted(set(re.findall(r"/\S*libopenblas\S*\.so\S*", maps))):
+            try:
+                lib = ctypes.CDLL(path)
+                lib.openblas_get_num_threads, lib.openblas_set_num_threads  # noqa: B018
+                libs.append(lib)
+            except (OSError, AttributeError):
+                pass
+        _OPENBLAS.append(libs)
+    return _OPENBLAS[0]
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """OpenBLAS on one thread for the duration: the eigenvalue's last bits depend on its thread
+    count (measured: 2 threads move the base case's critical step by 1e-15 relative), and the kit
+    computes it once, in its own process, for the engine process too (shpbkit.engines.messages.Job
+    ``critical_dt``), so it must be the same whatever the caller's threads (engine processes run
+    with OMP_NUM_THREADS=1)."""
+    libs = _openblas_libraries()
+    old = [lib.openblas_get_num_threads() for lib in libs]
+    for lib in libs:
+        lib.openblas_set_num_threads(1)
+    try:
+        yield
+    finally:
+        for lib, n in zip(libs, old):
+            lib.openblas_set_num_threads(n)
+
+
 def critical_time_step(model, method: str = "auto") -> float:
     """2/omega_max [s] of the assembled linear system (exact for the undamped leapfrog scheme),
     computed once per model and cached in ``model._cache['critical_dt']`` (with the solver's info
@@ -190,7 +233,8 @@ def critical_time_step(model, method: str = "auto") -> float:
     cache = model._cache
     if "critical_dt" not in cache:
         K, M = assemble(model)
-        w2, info = max_eigenvalue(K, M, method=method)
+        with single_threaded_blas():
+            w2, info = max_eigenvalue(K, M, method=method)
         cache["critical_dt"] = 2.0 / math.sqrt(w2)
         cache["critical_dt_info"] = info
     return cache["critical_dt"]

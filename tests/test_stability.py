@@ -209,3 +209,26 @@ def test_the_stability_benchmark_times_the_same_critical_step_the_runs_use():
     assert row["bar_elements"] == 200 and row["method"] == "dense"
     assert math.isclose(row["critical_dt_s"], critical_time_step(build_model(DEFAULTS.replace(bar_elements=200))),
                         rel_tol=1e-12)
+
+
+def test_the_critical_step_has_the_same_bits_whatever_the_blas_threads():
+    """The kit solves the critical step once, in its own process, and hands it to the engine
+    process (which runs on one thread): it must not depend on the caller's OpenBLAS threads
+    (unguarded, 2 threads moved the base case's by 1e-15 relative)."""
+    import subprocess
+    import sys
+    code = ("from shpbkit import model as M; from shpbkit.params import DEFAULTS\n"
+            "print(repr(M.critical_time_step(M.build_model(DEFAULTS))))")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    vals = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
+                           env=dict(os.environ, OMP_NUM_THREADS=str(t), OPENBLAS_NUM_THREADS=str(t),
+                                    PYTHONPATH=root)).stdout.strip() for t in (1, 2)}
+    assert len(vals) == 1 and float(vals.pop()) > 0
+
+
+def test_a_job_carries_the_kits_critical_step_exactly():
+    from shpbkit.engines import messages as MSG
+    j = MSG.Job(engine="yade", params={}, out="x.h5", critical_dt=5.320765520695435e-07)
+    assert MSG.read_job(MSG.job_line(j)).critical_dt == 5.320765520695435e-07
+    with pytest.raises(ValueError, match="critical_dt"):
+        MSG.read_job('{"engine": "yade", "params": {}, "out": "x", "critical_dt": -1}')

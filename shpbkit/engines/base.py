@@ -209,6 +209,8 @@ class Engine:
         if relaunch is not None and relaunch(job, options, emit):
             return job.out
         model = M.build_model(params)        # once per run
+        if job.critical_dt > 0:               # solved by the kit already (the same bits: one BLAS thread)
+            model._cache.setdefault("critical_dt", job.critical_dt)
         dt_crit = M.critical_time_step(model)
         dt = M.time_step(model)
         rec = Recording(model, dt, emit if job.progress else None)

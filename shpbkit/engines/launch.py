@@ -47,12 +47,8 @@ def prepare(p: Params, engine="yade", options: Optional[EngineOptions] = None):
     eng.check(p, options)
     from .packer import ensure
     ensure(p)                 # a packing is made (by YADE) before the model is built of it
-    model = build_model(p)
-    if p.dt > 0:
-        # ParameterError if dt is above the critical step.  (The default dt, dt_safety times the
-        # critical step, needs no check: the eigenproblem is then solved once, in the engine
-        # process, single-threaded, so its value does not depend on the caller's BLAS threads.)
-        time_step(model)
+    model = build_model(p)    # built once in this process (shared with check_work and the sweep's plan)
+    time_step(model)          # ParameterError if dt is above the critical step
     return eng, options, model
 
 
@@ -145,7 +141,8 @@ def run_case(p: Params, out: str, engine="yade", log: Optional[str] = None,
     process instead of starting one per case (unless the environment says SHPB_PERSISTENT=0); the
     result file is the same (tested).  ``command`` is stored as the result's provenance (default:
     this process's command line); ``on_start`` is called once everything is checked."""
-    eng, options, _ = prepare(p, engine, options)
+    from ..model import critical_time_step
+    eng, options, model = prepare(p, engine, options)
     if on_start:
         on_start()
     out = os.path.abspath(out)
@@ -154,7 +151,8 @@ def run_case(p: Params, out: str, engine="yade", log: Optional[str] = None,
     # unnamed: the changed parameters name the case (as a yade-batch table would)
     description = description or (",".join(f"{k}={v}" for k, v in sorted(changed(p).items())) or "base")
     job = MSG.Job(engine=eng.name, params=p.to_dict(), out=out, options=eng.stored_options(options),
-                  description=description, command=user_command() if command is None else command)
+                  description=description, command=user_command() if command is None else command,
+                  critical_dt=critical_time_step(model))   # solved here once: the engine takes it
     tail = []
     argv = " ".join(eng.command(options))
     with open(log, "w") as lf:

@@ -28,7 +28,10 @@ _PCT = re.compile(r"PROGRESS\s+([0-9.]+)%")
 @dataclass(frozen=True)
 class Job:
     """One run: the engine's name, every model parameter (SI), the result file, the engine
-    options, the run's description and the user's command line (stored as provenance)."""
+    options, the run's description and the user's command line (stored as provenance), and the
+    critical time step [s] the kit has already solved for these parameters (0: not given; the
+    engine process then solves it; the same bits either way: shpbkit.stability solves it on one
+    BLAS thread)."""
     engine: str
     params: Dict
     out: str
@@ -36,12 +39,14 @@ class Job:
     description: str = ""
     command: str = ""
     progress: bool = True
+    critical_dt: float = 0.0
 
 
 def job_line(job: Job) -> str:
     """The job as one line of JSON (ASCII-escaped: any file name or description survives)."""
     return json.dumps({"engine": job.engine, "params": job.params, "out": job.out, "options": job.options,
-                       "description": job.description, "command": job.command, "progress": job.progress},
+                       "description": job.description, "command": job.command, "progress": job.progress,
+                       "critical_dt": job.critical_dt},
                       sort_keys=True, ensure_ascii=True)
 
 
@@ -51,7 +56,14 @@ def read_job(line: str) -> Job:
         raise ValueError("a job is a JSON object with at least 'engine', 'params' and 'out'")
     return Job(engine=str(d["engine"]), params=dict(d["params"]), out=str(d["out"]),
                options=dict(d.get("options") or {}), description=str(d.get("description", "")),
-               command=str(d.get("command", "")), progress=bool(d.get("progress", True)))
+               command=str(d.get("command", "")), progress=bool(d.get("progress", True)),
+               critical_dt=_critical_dt(d.get("critical_dt", 0.0)))
+
+
+def _critical_dt(v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= float(v) < 1.0:
+        raise ValueError(f"a job's critical_dt is {v!r}: expected a number of seconds in [0, 1)")
+    return float(v)
 
 
 def progress(step: int, n_steps: int, t: float, broken: int) -> str:
