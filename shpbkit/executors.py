@@ -87,7 +87,7 @@ class Hooks:
     end: Callable
     tick: Callable
     stop: threading.Event
-    done_on_disk: Callable = lambda r: False   # run's result is on disk and finished (shpbkit.sweep.finished)
+    done_on_disk: Callable = lambda r: False   # run's result is on disk and finished (shpbkit.sweep.reason_to_rerun)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The fingerprint of what computes a result: ``physics_sha256``, stored in every simulation file.
 
-A sweep's resume (shpbkit.sweep.finished) trusts a finished file when its parameters, engine and
+A sweep's resume (shpbkit.sweep.reason_to_rerun) trusts a finished file when its parameters, engine and
 engine version, calibration and data checksum match *and* it was computed by the same sources: the
 SHA-256 over the files below (their paths and contents).  A commit that changes only the batch
 tools, the postprocessor's analysis or the docs leaves the fingerprint, and so every finished run,

@@ -23,7 +23,7 @@ KEY is the first 16 hex digits of the SHA-256 of the canonical JSON of the run's
 (every one, except the later keys of shpbkit.params.LATER_KEYS while they hold their default, so
 that the keys of older sweeps stay valid), the engine and its non-default options, so a run is
 recognised by what it computes, not by its description or its line: a rerun skips every row whose
-``runs/KEY.h5`` is a result file this kit would write now (:func:`finished`: schema, data
+``runs/KEY.h5`` is a result file this kit would write now (:func:`reason_to_rerun`: schema, data
 checksum, parameters, engine, engine version, the fingerprint of the sources that compute a run
 (``physics_sha256``, shpbkit/fingerprint.py; not the commit: a commit to the docs or the batch
 tools reruns nothing), calibration).  ``--force`` reruns every row; each old result stays until its rerun
@@ -95,7 +95,7 @@ class Run:
     note: str = ""                   # the cost of a large run (shpbkit.model.check_work), said before it runs
 
 
-def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, options=None) -> Optional[str]:
+def reason_to_rerun(path: str, p: Params, engine: str, trust: Optional[Dict] = None, options=None) -> Optional[str]:
     """None when ``path`` is a finished result of these parameters on this engine, else why not.
 
     What resume trusts (docs/sweep.md): a file that passes the schema check, whose data still match
@@ -153,7 +153,7 @@ def finished(path: str, p: Params, engine: str, trust: Optional[Dict] = None, op
 
 
 def current_trust(engine: str) -> Dict:
-    """What resume trusts of this kit (:func:`finished`'s ``trust``, calibration aside)."""
+    """What resume trusts of this kit (:func:`reason_to_rerun`'s ``trust``, calibration aside)."""
     from .engines import kit_version
     from .fingerprint import physics_sha256
     return {"kit_version": kit_version(), "physics_sha256": physics_sha256(),
@@ -167,7 +167,7 @@ def result_problem(path: str, trust: bool = True, _calib: Optional[Dict] = None)
     """None when ``path`` (a file in a sweep's runs/) is a run that a resume would trust, else why
     not: its name is KEY.h5 with KEY the key of the parameters, engine and engine options stored in
     it (so a renamed, a rejected or a copied file is not counted), it is a simulation of this kit's
-    parameters, and :func:`finished` accepts it: schema, data checksum, and, with ``trust``, this
+    parameters, and :func:`reason_to_rerun` accepts it: schema, data checksum, and, with ``trust``, this
     kit's model sources, engine version and calibration."""
     from .errors import ParameterError
     from .params import parse_params
@@ -211,7 +211,7 @@ def result_problem(path: str, trust: bool = True, _calib: Optional[Dict] = None)
         if isinstance(cache[ck], str):
             return cache[ck]
         t["calibration"] = cache[ck]
-    return finished(path, p, engine, t, options)
+    return reason_to_rerun(path, p, engine, t, options)
 
 
 def usable_results(folder: str, trust: bool = True, stream=None) -> List[str]:
@@ -237,7 +237,7 @@ def reusable(path: str, p: Params, engine: str, options=None, on_line=None) -> b
         return False
     from .model import build_model
     trust = dict(current_trust(engine), calibration=dict(build_model(p).calibration))
-    why = finished(path, p, engine, trust, options)
+    why = reason_to_rerun(path, p, engine, trust, options)
     if why is not None and on_line:
         on_line(f"{path} runs again: {why}")
     return why is None
@@ -524,7 +524,7 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
                 from .fingerprint import physics_sha256
                 trust = {"kit_version": kit_version(), "physics_sha256": physics_sha256(),
                          "engine_version": installed_engine_version(engine)}
-            why = finished(r.result, r.params, engine, dict(trust, calibration=r.calibration), options)
+            why = reason_to_rerun(r.result, r.params, engine, dict(trust, calibration=r.calibration), options)
             if why is None:
                 r.status = "skipped"
                 r.log = os.path.join(out, RUNS, r.key + ".log")
@@ -560,7 +560,7 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
             if error is None:
                 try:
                     why = ("the run ended without writing a new result" if before is not None and
-                           _identity(r.result) == before else finished(r.result, r.params, engine, options=options))
+                           _identity(r.result) == before else reason_to_rerun(r.result, r.params, engine, options=options))
                     if why:
                         raise KitError(f"the run ended but its result is not usable: {why}")
                 except Exception as e:  # noqa: BLE001 - one failed run must not stop the others
@@ -598,7 +598,7 @@ def sweep(table: str, out: str, jobs: Optional[int] = None, engine: str = "yade"
         from .executors import Hooks
         hooks = Hooks(engine=engine, options=options, log=running_log, snapshot=lambda r: _identity(r.result),
                       begin=begin, on_line=on_line, end=end, tick=prog.show, stop=stop,
-                      done_on_disk=lambda r: finished(r.result, r.params, engine, options=options) is None)
+                      done_on_disk=lambda r: reason_to_rerun(r.result, r.params, engine, options=options) is None)
         try:
             executor.run(todo, hooks)
         except _Stop as e:

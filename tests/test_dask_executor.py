@@ -273,7 +273,7 @@ def test_a_dask_cluster_gives_the_local_pools_files_resumes_and_reports_failures
     done = [n for n in os.listdir(out / "runs") if n.endswith(".h5") and not n.startswith(".")]
     assert sorted(done) == sorted(keys[d] + ".h5" for d, _, _ in ROWS)
     for n in done:
-        assert SW.finished(str(out / "runs" / n), params[n[:-3]], "yade") is None, n
+        assert SW.reason_to_rerun(str(out / "runs" / n), params[n[:-3]], "yade") is None, n
 
     # the same summary rows from both folders, summarised now by the same postprocessor (other work
     # may change it in this shared checkout while the test runs); nothing runs again

@@ -110,7 +110,7 @@ def test_engine_options_change_the_run_and_are_stored(tmp_path):
     the options and the dropped bond shear springs are stored; a sweep's resume check tells files
     made with other options apart."""
     from postprocess.schema import read_result
-    from shpbkit.sweep import finished
+    from shpbkit.sweep import reason_to_rerun
     a, b, c = (str(tmp_path / n) for n in ("a.h5", "b.h5", "c.h5"))
     assert shpb("run", "--quiet", "--engine", "liggghts", *LIG_SHORT, "--out", a).returncode == 0
     assert shpb("run", "--quiet", "--engine", "liggghts", *LIG_SHORT, "--engine-option", "face_radius=2000",
@@ -127,9 +127,9 @@ def test_engine_options_change_the_run_and_are_stored(tmp_path):
     assert json.loads(rc["attrs"]["engine_options"])["drop_bond_shear"] is True
     assert rc["params"]["ks_kn"] == DEFAULTS.ks_kn and rc["run"]["bond_shear_stiffness_used"] == 0.0
     p = parse_params(ra["params"])
-    assert finished(a, p, "liggghts") is None
-    assert finished(a, p, "liggghts", options=E.EngineOptions(face_radius=2000.0)) is not None
-    assert finished(b, p, "liggghts", options=E.EngineOptions(face_radius=2000.0)) is None
+    assert reason_to_rerun(a, p, "liggghts") is None
+    assert reason_to_rerun(a, p, "liggghts", options=E.EngineOptions(face_radius=2000.0)) is not None
+    assert reason_to_rerun(b, p, "liggghts", options=E.EngineOptions(face_radius=2000.0)) is None
 
 
 @pytest.mark.engine

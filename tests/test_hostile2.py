@@ -145,9 +145,9 @@ def test_a_fifo_as_any_input_is_refused_without_hanging(tmp_path):
 CHECK = """
 import resource, sys
 resource.setrlimit(resource.RLIMIT_AS, (1024 * 2 ** 20, 1024 * 2 ** 20))
-from shpbkit.sweep import finished
+from shpbkit.sweep import reason_to_rerun
 from shpbkit.params import DEFAULTS
-print(finished(sys.argv[1], DEFAULTS, "yade"))
+print(reason_to_rerun(sys.argv[1], DEFAULTS, "yade"))
 """
 
 
@@ -667,11 +667,11 @@ def test_former_tracebacks_are_one_line(tmp_path, chain):
     one_line(shpb_in_time("bench", "--repeat", "0"), "--repeat 0", "not allowed")
     one_line(shpb_in_time("run", "--set", "bar_mass=1e-300", "--out", tmp_path / "r.h5"), "bar_mass")
     from shpbkit.params import DEFAULTS
-    from shpbkit.sweep import finished
+    from shpbkit.sweep import reason_to_rerun
     p = copy_of(chain, tmp_path / "deep.h5")
     with h5py.File(p, "a") as f:
         f.attrs["engine_options"] = deep
-    assert "not a valid result file" in finished(p, DEFAULTS, "yade")
+    assert "not a valid result file" in reason_to_rerun(p, DEFAULTS, "yade")
     with h5py.File(p, "a") as f:
         f.attrs["params"] = '{"v0": ' + deep + "}"
     one_line(shpb_in_time("summary", p), "nested too deeply")

@@ -127,7 +127,7 @@ def test_stale_files_never_look_finished(tmp_path):
     (runs / f".{k}.h5.abc123.part").write_bytes(b"\x89HDF\r\n\x1a\n partial")
     (runs / f"{k}.running.log").write_text("PROGRESS 40%\n")
     (runs / f"{k}.h5").write_bytes(b"\x89HDF\r\n\x1a\n truncated")      # even a truncated file at the name
-    assert SW.finished(str(runs / f"{k}.h5"), p, "yade") is not None
+    assert SW.reason_to_rerun(str(runs / f"{k}.h5"), p, "yade") is not None
     assert sorted(SW.clean_stale(str(tmp_path))) == sorted([f".{k}.h5.abc123.part", f"{k}.running.log"])
 
 
@@ -154,7 +154,7 @@ def test_sweep_runs_summarises_and_reports(small):
     assert doc["swept"] == ["v0", "sigma_r"] and doc["reference"] == {"v0": 5.0, "sigma_r": 10e6}
     assert doc["units"]["sigma_r"] == "Pa" and doc["units"]["E_kr"] == "J" and doc["units"]["eta"] == "1"
     for x in doc["runs"]:
-        assert SW.finished(str(out / x["result"]), parse_params(
+        assert SW.reason_to_rerun(str(out / x["result"]), parse_params(
             {k: x[k] for k in DEFAULTS.to_dict()}), "yade") is None
         assert x["E_kr"] is not None and x["P1_max"] > 0
     by = {x["description"]: x for x in doc["runs"]}
@@ -232,7 +232,7 @@ def test_resume_after_kill(tmp_path):
     keys = {SW.run_key(j.params, "yade"): j for j in jobs}
     for n in done:                              # whatever looks finished is finished and complete
         j = keys[n[:-3]]
-        assert SW.finished(str(runs / n), j.params, "yade") is None
+        assert SW.reason_to_rerun(str(runs / n), j.params, "yade") is None
     assert not (out / "sweep.json").exists()
     mt = {n: os.stat(runs / n).st_mtime_ns for n in done}
     r = shpb("sweep", t, "--out", str(out), "--jobs", "2", "--no-figures")
@@ -323,18 +323,18 @@ def test_resume_trusts_only_what_this_kit_would_write(small, tmp_path):
         made_by = f.attrs["kit_version"]
     # the kit's commit when the file was made (other commits may have landed in this checkout since:
     # then kit_version() differs, and that is the "made by kit" case below)
-    assert made_by == kit_version() or "made by kit" in SW.finished(str(src), p, "yade", {"kit_version": kit_version()})
+    assert made_by == kit_version() or "made by kit" in SW.reason_to_rerun(str(src), p, "yade", {"kit_version": kit_version()})
     trust = {"kit_version": made_by, "engine_version": SW.installed_engine_version("yade"),
              "calibration": build_model(p).calibration}
     assert trust["engine_version"].startswith("YADE ")
-    assert SW.finished(str(src), p, "yade", trust) is None
+    assert SW.reason_to_rerun(str(src), p, "yade", trust) is None
 
     def edited(name, edit):
         dst = tmp_path / (name + ".h5")
         shutil.copyfile(src, dst)
         with h5py.File(dst, "a") as f:
             edit(f)
-        return SW.finished(str(dst), p, "yade", trust)
+        return SW.reason_to_rerun(str(dst), p, "yade", trust)
 
     def scale(f, name, k):
         x = f[name][()]
@@ -348,15 +348,15 @@ def test_resume_trusts_only_what_this_kit_would_write(small, tmp_path):
     trust_phys = dict(trust, physics_sha256=physics_sha256(), kit_version="f" * 40)
     dst = tmp_path / "phys.h5"
     shutil.copyfile(src, dst)
-    assert SW.finished(str(dst), p, "yade", trust_phys) is None
+    assert SW.reason_to_rerun(str(dst), p, "yade", trust_phys) is None
     with h5py.File(dst, "a") as f:
         f.attrs["physics_sha256"] = "0" * 64
-    assert "other model sources" in SW.finished(str(dst), p, "yade", trust_phys)
+    assert "other model sources" in SW.reason_to_rerun(str(dst), p, "yade", trust_phys)
     old = tmp_path / "old_kit.h5"        # an older file without the fingerprint falls back to the commit
     shutil.copyfile(src, old)
     with h5py.File(old, "a") as f:
         del f.attrs["physics_sha256"]
-    assert "made by kit" in SW.finished(str(old), p, "yade", trust_phys)
+    assert "made by kit" in SW.reason_to_rerun(str(old), p, "yade", trust_phys)
     assert "installed engine" in edited("engine", lambda f: f.attrs.__setitem__("engine_version", "YADE 2019.01"))
     assert "calibration c_K" in edited("calib", lambda f: f["run"].attrs.__setitem__("c_K", 1.0))
     assert "no data checksum" in edited("old", lambda f: f.attrs.__delitem__("data_sha256"))
@@ -385,7 +385,7 @@ def test_force_keeps_every_old_result_until_its_rerun_replaces_it(small, tmp_pat
     assert after == before
     keys = {SW.run_key(j.params, "yade"): j.params for j in read_table(small["table"])}
     for n in after:
-        assert SW.finished(str(runs / n), keys[n[:-3]], "yade") is None
+        assert SW.reason_to_rerun(str(runs / n), keys[n[:-3]], "yade") is None
 
 
 @pytest.mark.engine

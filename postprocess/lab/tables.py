@@ -374,8 +374,13 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
 def is_hoppybar_raw(path: str) -> bool:
     """True for a HopPyBar .raw file: tab separated, the first line's third and fourth cells name
     the waveforms (``Incident/Reflected Waveform``, ``Transmitted Waveform``), the test's metadata
-    in columns 1-2."""
+    in columns 1-2.  A path that is not a regular file (a FIFO, a device) is none: never opened here
+    (the reader refuses it in one line)."""
+    import os
+    import stat
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return False
         with open(path, "rb") as fh:
             head = fh.read(4096)
     except OSError:
