@@ -15,7 +15,7 @@ from .lab.common import THRESHOLD_HELP
 from .waves import DEFAULT_FRACTION
 
 
-def _analysis_options(p: argparse.ArgumentParser) -> None:
+def _analysis_options(p: argparse.ArgumentParser, lab_options: bool = True) -> None:
     g = p.add_argument_group("wave analysis")
     g.add_argument("--dispersion", default="auto", choices=["auto", "shift", "chain", "pochhammer"],
                    help="how gauge signals are carried to the faces: auto (chain dispersion for "
@@ -28,6 +28,8 @@ def _analysis_options(p: argparse.ArgumentParser) -> None:
                         "smallest limit the bars set, named in the notes, docs/lab-format.md)")
     g.add_argument("--threshold", type=float, default=DEFAULT_FRACTION, metavar="FRACTION",
                    help=THRESHOLD_HELP)   # one meaning in every subcommand (import-lab too)
+    if not lab_options:      # (export writes the time series: the span and the smoothing change none of them)
+        return
     lab = p.add_argument_group("lab records (override what import-lab stored; docs/lab-format.md §8)")
     lab.add_argument("--rate-span", nargs=2, type=float, metavar=("EPS0", "EPS1"),
                      help="average the strain rate over this span of true strain (default: 25-75 %% of the true "
@@ -145,7 +147,7 @@ def register(sub) -> None:
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
     e.add_argument("--csv", action="store_true", help="write the CSV files")
     e.add_argument("--vtk", action="store_true", help="write the VTK time series")
-    _analysis_options(e)
+    _analysis_options(e, lab_options=False)
     e.set_defaults(func=cmd_export)
 
 
