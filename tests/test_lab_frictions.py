@@ -369,3 +369,25 @@ def test_pulse_legend_names_the_transmitted_bar(tmp_path):
     out, _ = imported(tmp_path, M.record(L_I, L_T, dt=DT), *M.bar_args(L_I, L_T))
     labels = F.plot_pulses(analyze(read_result(out))).axes[0].get_legend_handles_labels()[1]
     assert "transmitted-bar gauge (record)" in labels and not any("transmitter" in x for x in labels)
+
+
+def test_real_record_without_distances(tmp_path):
+    """PMMA-13 with its gauge distances left out: the timing gives L_i within its resolution of the
+    102.02 mm the file states, and what does not depend on L_t — the back-face peak and the
+    reflected wave's rate over HopPyBar's 1-3 % — within 1 % of HopPyBar's numbers (no correction:
+    166.17 MPa, 6061 /s)."""
+    from postprocess.lab import ImportOptions, Source, import_record, read_meta
+    ch = [os.path.join(DATA, f"180303_171828_Ch{i}.csv") for i in range(1, 5)]
+    meta = read_meta(os.path.join(DATA, "PMMA_13_Input.dat"))
+    for k in ("incident_gauge_to_face", "transmitted_gauge_to_face"):
+        assert meta.values.pop(k)
+    rec = import_record(Source(incident_files=tuple(ch[:2]), transmitted_files=tuple(ch[2:])),
+                        {"incident:bridge": "half", "transmitted:bridge": "half"},
+                        ImportOptions(rate_span=(0.01, 0.03)), meta=meta)
+    g = rec.geometry
+    res = json.loads(rec.attrs["lab"])["timing"]["resolution_incident_gauge_to_face"]
+    assert abs(g["incident_gauge_to_face"] - 0.10202) <= res < 0.005
+    assert g["incident_gauge_to_face_source"] == "pulse timing"
+    s = summary(rec.write(str(tmp_path / "p.h5")), dispersion="shift")
+    np.testing.assert_allclose(s["sigma_back_face_max"], 166.17e6, rtol=0.01)
+    np.testing.assert_allclose(s["strain_rate_true_reflected_mean"], 6061.0, rtol=0.01)

@@ -315,7 +315,8 @@ def _gauges_from_timing(bars: BarData, timing, unknown, merged):
         notes.append(f"NOTE: transmitted_gauge_to_face = {L_t:.5g} m from the pulse timing (not given): "
                      f"(L_i + L_t)/c0 = {(timing.transmitted - timing.incident) * 1e6:.3f} us, the transmitted "
                      "pulse's foot after the incident's; it includes the specimen transit (the transmitted front "
-                     "is aligned with the incident front at the specimen)")
+                     "is aligned with the incident front at the specimen: the three-wave strain takes the transit "
+                     "as zero, the reflected wave's does not depend on L_t)")
     elif timing.transmitted is not None:
         transit = (timing.transmitted - timing.incident) - (Li_used + bars.transmitted_gauge_to_face) / c0
         tol = 2.0 * res / c0
