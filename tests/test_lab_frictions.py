@@ -76,6 +76,7 @@ def test_unknown_gauge_distances_come_from_the_timing(tmp_path):
     np.testing.assert_allclose(g["incident_gauge_to_face"], L_I, atol=0.2 * STEP)
     np.testing.assert_allclose(g["transmitted_gauge_to_face"], L_T + M.C0 * 2e-6, atol=2 * STEP)
     assert g["incident_gauge_to_face_source"] == g["transmitted_gauge_to_face_source"] == "pulse timing"
+    assert summary(out)["transmitted_gauge_to_face_source"] == "pulse timing"
     p = json.loads(read_result(out)["attrs"]["params"])
     assert p["incident_gauge_to_face_source"] == "pulse timing"
     assert f"incident_gauge_to_face = {g['incident_gauge_to_face']:.5g} m from the pulse timing (not given)" in err
@@ -88,9 +89,11 @@ def test_unknown_gauge_distances_come_from_the_timing(tmp_path):
 def test_given_distances_that_disagree_with_the_timing_warn(tmp_path):
     """The issue's large-bar case: the timing says 2.404 / 2.851 m, 2.45 / 2.45 m were guessed."""
     rec = M.record(2.404, 2.851, dt=1e-6)
-    _, err = imported(tmp_path, rec, *M.bar_args(2.45, 2.45), name="guess")
+    out, err = imported(tmp_path, rec, *M.bar_args(2.45, 2.45), name="guess")
     assert "WARNING: incident_gauge_to_face = 2.45 m given, but the pulse timing says 2.404 m" in err
     assert "WARNING: transmitted_gauge_to_face = 2.45 m given" in err
+    s = summary(out)                                       # the summary says it again, to whoever reads it later
+    assert sum(n.startswith("import: WARNING: ") for n in s["lab_notes"]) == 2
     _, err = imported(tmp_path, rec, *M.bar_args(2.404, 2.851), name="right")
     assert "WARNING" not in err
     _, err = imported(tmp_path, rec, *M.bar_args(2.404, 3.3), name="late")      # arrives before it could

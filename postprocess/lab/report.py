@@ -222,7 +222,7 @@ def lab_report(result, out: str, a: Dict, s: Dict) -> None:
 
     notes = list(dict.fromkeys(n[len("NOTE: "):] if n.startswith("NOTE: ") else n for n in
                                list(prov.get("notes") or []) + list(s.get("notes") or [])
-                               + list(s.get("lab_notes") or [])))
+                               + [x for x in s.get("lab_notes") or [] if not x.startswith("import: ")]))
     warn = [n for n in notes if n.startswith("WARNING")]
     warn_cls = ' class="warn"'
     note_html = "".join(f"<li{warn_cls if n.startswith('WARNING') else ''}>{html.escape(n)}</li>" for n in notes)

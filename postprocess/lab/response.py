@@ -34,7 +34,8 @@ UNITS = {
     "noise_sigma_back_face": "Pa", "noise_sigma_front_face": "Pa",
     "strain_rate_true_reflected_mean": "1/s", "strain_rate_true_3wave_mean": "1/s",
     "strain_rate_true_reflected_max": "1/s", "rate_span": "see rate_span_units", "rate_span_units": "",
-    "rate_span_kind": "", "window_limit": "", "reflected_window_start": "s", "transmitted_window_start": "s",
+    "rate_span_kind": "", "window_limit": "", "incident_gauge_to_face_source": "",
+    "transmitted_gauge_to_face_source": "", "reflected_window_start": "s", "transmitted_window_start": "s",
 }
 
 FACES = {"back_face": S.STRESS_BACK, "front_face": S.STRESS_FRONT, "mean_faces": S.STRESS_MEAN}
@@ -171,7 +172,13 @@ def lab_summary(result: Mapping, a: Mapping, units: Optional[Dict[str, str]] = N
     out["reflected_window_start"] = float(win.reflected[0])
     out["transmitted_window_start"] = float(win.transmitted[0])
     out["window_limit"] = next((n for n in win.notes if n.startswith("window length")), "")
-    out["lab_notes"] = notes
+    # what the import found that a reader of the numbers must know: distances from the timing,
+    # flipped signs, WARNINGs (the import printed them; the file keeps them in its provenance)
+    for k in ("incident_gauge_to_face_source", "transmitted_gauge_to_face_source"):
+        out[k] = geom.get(k, "given")
+    keep = [n for n in (prov.get("notes") or []) if n.startswith("WARNING") or "from the pulse timing" in n
+            or "multiplied by -1" in n]
+    out["lab_notes"] = [f"import: {n}" for n in keep] + notes
     if units is not None:
         units.setdefault("lab_notes", "")
     return out
