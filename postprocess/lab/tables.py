@@ -318,11 +318,13 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
     # HopPyBar's .raw: waveform columns whose first two rows are t0 and the sample interval (the
     # same value in every waveform column, the second positive): header rows, not samples
     time_base = None
-    if names and first + 2 < len(split) and all(re.search(r"waveform", names[j], re.I) for j in numeric):
+    if names and first + 2 < len(split) and all(re.search(r"waveform", names[j], re.I) for j in numeric) \
+            and split[first + 1] is not None and all(j < len(split[first + 1])
+                                                     and _is_number(split[first + 1][j], dec_comma) for j in numeric):
         r0, r1 = split[first], split[first + 1]
         v0 = [float(r0[j].replace(",", ".") if dec_comma else r0[j]) for j in numeric]
         v1 = [float(r1[j].replace(",", ".") if dec_comma else r1[j]) for j in numeric]
-        if len(set(v0)) == 1 and len(set(v1)) == 1 and v1[0] > 0:
+        if len(set(v0)) == 1 and len(set(v1)) == 1 and v1[0] > 0 and np.isfinite(v0[0]) and np.isfinite(v1[0]):
             time_base = (v0[0], v1[0])
             notes.append(f"{path} lines {lines[first]}-{lines[first + 1]}: t0 = {v0[0]:.6g} and dt = {v1[0]:.6g} "
                          "(HopPyBar .raw header rows, not samples): time = t0 + i dt")
