@@ -394,3 +394,15 @@ def test_real_record_without_distances(tmp_path):
     s = summary(rec.write(str(tmp_path / "p.h5")), dispersion="shift")
     np.testing.assert_allclose(s["sigma_back_face_max"], 166.17e6, rtol=0.01)
     np.testing.assert_allclose(s["strain_rate_true_reflected_mean"], 6061.0, rtol=0.01)
+
+
+def test_brief_tensile_ringing_is_no_second_arrival(tmp_path):
+    """A tensile swing after the pulse shorter than half its rise time (dispersive ringing) keeps
+    the bars' window."""
+    t, i, tr = M.record(L_I, L_T, dt=DT)
+    k = int(np.searchsorted(t, (L_I + L_T) / M.C0 + 2e-6 + 105e-6))
+    tr = tr.copy()
+    tr[k:k + 4] = 0.4e-4                                     # 2 us of +20 %: rise is 10 us
+    out, err = imported(tmp_path, (t, i, tr), *M.bar_args(L_I, L_T))
+    assert "second arrival" not in err
+    assert "second arrival" not in summary(out)["window_limit"]
