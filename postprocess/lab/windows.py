@@ -73,7 +73,7 @@ def second_arrival(t: np.ndarray, g_t: np.ndarray, sl: Tuple[int, int],
 
     A specimen between the bars only pushes, so the transmitted pulse is compressive; a
     tensile reading above TENSILE_LEVEL of its compressive peak (and 8 times the baseline noise)
-    is the free far end's reflection, inverted.  When the transmitted pulse lasted (between its
+    that lasts half the transmitted front's rise time is the free far end's reflection, inverted.  When the transmitted pulse lasted (between its
     half-peak crossings) as long as the incident pulse (``pulse_duration``, less one rise time),
     it had ended before the reflection came: the window closes at the reflection's foot (the
     last reading below 3 % of the peak before the tension).  Otherwise (a shorter compression,
@@ -92,19 +92,26 @@ def second_arrival(t: np.ndarray, g_t: np.ndarray, sl: Tuple[int, int],
     if not peak > 8.0 * noise or peak <= 0:
         return None
     k_peak = int(np.argmin(x))
-    pos = np.flatnonzero(x[k_peak:] > max(TENSILE_LEVEL * peak, 8.0 * noise))
-    if not pos.size:
-        return None
-    p = k_peak + int(pos[0])
-    comp = np.flatnonzero(x[:p] < -COMPRESSIVE_LEVEL * peak)
-    if not comp.size:
-        return None
-    last = int(comp[-1])
     # the transmitted front's rise: foot (3 % of the peak) to the first reading of 90 % of it
     i90 = int(np.flatnonzero(x <= -0.9 * peak)[0])
     below = np.flatnonzero(-x[:i90] < 0.03 * peak)
     foot = int(below[-1]) + 1 if below.size else 0
     rise = i90 - foot
+    # tension that lasts half a rise time (a reflected front does; a pulse's dispersive ringing
+    # swings back sooner)
+    over = x[k_peak:] > max(TENSILE_LEVEL * peak, 8.0 * noise)
+    need = max(2, rise // 2)
+    if over.sum() < need:
+        return None
+    run = np.convolve(over.astype(np.int32), np.ones(need, np.int32), mode="valid")
+    ok = np.flatnonzero(run == need)
+    if not ok.size:
+        return None
+    p = k_peak + int(ok[0])
+    comp = np.flatnonzero(x[:p] < -COMPRESSIVE_LEVEL * peak)
+    if not comp.size:
+        return None
+    last = int(comp[-1])
     dt = float(t[1] - t[0])
     half = np.flatnonzero(x[:p] <= -0.5 * peak)
     width = (int(half[-1]) - int(half[0])) * dt if half.size else 0.0
