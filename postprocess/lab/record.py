@@ -237,8 +237,8 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
                    "time_base": sig.time_base},
         "baseline": {"window": list(window) if window else None, "removed": base, "noise_strain": sigma},
         "invert": options.invert,
-        "sign": {b: ("flipped: compression positive in the record" if signs[b] < 0 else "as recorded")
-                 for b in BARS},
+        "sign": {b: ("flipped: compression positive in the record" if signs[b] < 0 else
+                     "flipped by --invert" if options.invert else "as recorded") for b in BARS},
         "timing": timing.as_dict(bars.c0) if timing is not None else None,
         "pulses": {kname: geometry.get(f"{kname}_start") for kname in starts},
         "detected_fronts": {"incident": pulses.incident_start, "reflected": pulses.reflected_start,
