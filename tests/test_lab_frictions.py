@@ -76,6 +76,7 @@ def test_unknown_gauge_distances_come_from_the_timing(tmp_path):
     np.testing.assert_allclose(g["incident_gauge_to_face"], L_I, atol=0.2 * STEP)
     np.testing.assert_allclose(g["transmitted_gauge_to_face"], L_T + M.C0 * 2e-6, atol=2 * STEP)
     assert g["incident_gauge_to_face_source"] == g["transmitted_gauge_to_face_source"] == "pulse timing"
+    assert summary(out)["transmitted_gauge_to_face_source"] == "pulse timing"
     p = json.loads(read_result(out)["attrs"]["params"])
     assert p["incident_gauge_to_face_source"] == "pulse timing"
     assert f"incident_gauge_to_face = {g['incident_gauge_to_face']:.5g} m from the pulse timing (not given)" in err
@@ -88,9 +89,11 @@ def test_unknown_gauge_distances_come_from_the_timing(tmp_path):
 def test_given_distances_that_disagree_with_the_timing_warn(tmp_path):
     """The issue's large-bar case: the timing says 2.404 / 2.851 m, 2.45 / 2.45 m were guessed."""
     rec = M.record(2.404, 2.851, dt=1e-6)
-    _, err = imported(tmp_path, rec, *M.bar_args(2.45, 2.45), name="guess")
+    out, err = imported(tmp_path, rec, *M.bar_args(2.45, 2.45), name="guess")
     assert "WARNING: incident_gauge_to_face = 2.45 m given, but the pulse timing says 2.404 m" in err
     assert "WARNING: transmitted_gauge_to_face = 2.45 m given" in err
+    s = summary(out)                                       # the summary says it again, to whoever reads it later
+    assert sum(n.startswith("import: WARNING: ") for n in s["lab_notes"]) == 2
     _, err = imported(tmp_path, rec, *M.bar_args(2.404, 2.851), name="right")
     assert "WARNING" not in err
     _, err = imported(tmp_path, rec, *M.bar_args(2.404, 3.3), name="late")      # arrives before it could
@@ -369,3 +372,37 @@ def test_pulse_legend_names_the_transmitted_bar(tmp_path):
     out, _ = imported(tmp_path, M.record(L_I, L_T, dt=DT), *M.bar_args(L_I, L_T))
     labels = F.plot_pulses(analyze(read_result(out))).axes[0].get_legend_handles_labels()[1]
     assert "transmitted-bar gauge (record)" in labels and not any("transmitter" in x for x in labels)
+
+
+def test_real_record_without_distances(tmp_path):
+    """PMMA-13 with its gauge distances left out: the timing gives L_i within its resolution of the
+    102.02 mm the file states, and what does not depend on L_t — the back-face peak and the
+    reflected wave's rate over HopPyBar's 1-3 % — within 1 % of HopPyBar's numbers (no correction:
+    166.17 MPa, 6061 /s)."""
+    from postprocess.lab import ImportOptions, Source, import_record, read_meta
+    ch = [os.path.join(DATA, f"180303_171828_Ch{i}.csv") for i in range(1, 5)]
+    meta = read_meta(os.path.join(DATA, "PMMA_13_Input.dat"))
+    for k in ("incident_gauge_to_face", "transmitted_gauge_to_face"):
+        assert meta.values.pop(k)
+    rec = import_record(Source(incident_files=tuple(ch[:2]), transmitted_files=tuple(ch[2:])),
+                        {"incident:bridge": "half", "transmitted:bridge": "half"},
+                        ImportOptions(rate_span=(0.01, 0.03)), meta=meta)
+    g = rec.geometry
+    res = json.loads(rec.attrs["lab"])["timing"]["resolution_incident_gauge_to_face"]
+    assert abs(g["incident_gauge_to_face"] - 0.10202) <= res < 0.005
+    assert g["incident_gauge_to_face_source"] == "pulse timing"
+    s = summary(rec.write(str(tmp_path / "p.h5")), dispersion="shift")
+    np.testing.assert_allclose(s["sigma_back_face_max"], 166.17e6, rtol=0.01)
+    np.testing.assert_allclose(s["strain_rate_true_reflected_mean"], 6061.0, rtol=0.01)
+
+
+def test_brief_tensile_ringing_is_no_second_arrival(tmp_path):
+    """A tensile swing after the pulse shorter than half its rise time (dispersive ringing) keeps
+    the bars' window."""
+    t, i, tr = M.record(L_I, L_T, dt=DT)
+    k = int(np.searchsorted(t, (L_I + L_T) / M.C0 + 2e-6 + 105e-6))
+    tr = tr.copy()
+    tr[k:k + 4] = 0.4e-4                                     # 2 us of +20 %: rise is 10 us
+    out, err = imported(tmp_path, (t, i, tr), *M.bar_args(L_I, L_T))
+    assert "second arrival" not in err
+    assert "second arrival" not in summary(out)["window_limit"]

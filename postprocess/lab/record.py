@@ -237,8 +237,8 @@ def import_record(src: Source, values: Mapping[str, object], options: ImportOpti
                    "time_base": sig.time_base},
         "baseline": {"window": list(window) if window else None, "removed": base, "noise_strain": sigma},
         "invert": options.invert,
-        "sign": {b: ("flipped: compression positive in the record" if signs[b] < 0 else "as recorded")
-                 for b in BARS},
+        "sign": {b: ("flipped: compression positive in the record" if signs[b] < 0 else
+                     "flipped by --invert" if options.invert else "as recorded") for b in BARS},
         "timing": timing.as_dict(bars.c0) if timing is not None else None,
         "pulses": {kname: geometry.get(f"{kname}_start") for kname in starts},
         "detected_fronts": {"incident": pulses.incident_start, "reflected": pulses.reflected_start,
@@ -315,7 +315,8 @@ def _gauges_from_timing(bars: BarData, timing, unknown, merged):
         notes.append(f"NOTE: transmitted_gauge_to_face = {L_t:.5g} m from the pulse timing (not given): "
                      f"(L_i + L_t)/c0 = {(timing.transmitted - timing.incident) * 1e6:.3f} us, the transmitted "
                      "pulse's foot after the incident's; it includes the specimen transit (the transmitted front "
-                     "is aligned with the incident front at the specimen)")
+                     "is aligned with the incident front at the specimen: the three-wave strain takes the transit "
+                     "as zero, the reflected wave's does not depend on L_t)")
     elif timing.transmitted is not None:
         transit = (timing.transmitted - timing.incident) - (Li_used + bars.transmitted_gauge_to_face) / c0
         tol = 2.0 * res / c0
