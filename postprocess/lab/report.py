@@ -48,6 +48,13 @@ SIM_ONLY = ("eps_i_expected", "t_i_expected", "E_striker", "bonds", "broken_tens
             "bond_utilisation_max", "t_bond_utilisation_max", "sigma_max_direct", "equilibrium_error_direct",
             "E_kr_internal", "E_kr_difference", "E_dissipated", "t_energy_eval", "energy_drift", "P1_error_shift",
             "P1_error_corrected")
+def _sim_energy_keys():
+    """The summary's keys of a run's own energy accounting (its make-up, the chain's flux): none
+    of a lab record's."""
+    from ..summary import MAKE_UP
+    return tuple(MAKE_UP) + ("E_kr_flux", "E_kr_estimator_difference", "E_kr_eps2_difference", "E_kr_contacts")
+
+
 STYLE = {"back_face": dict(color="tab:green", label="1-wave: back face σ = P2/A_s"),
          "front_face": dict(color="tab:blue", label="2-wave: front face σ = P1/A_s"),
          "mean_faces": dict(color="tab:red", lw=1.8, label="3-wave: σ = (P1 + P2)/(2 A_s)")}
@@ -239,7 +246,7 @@ def lab_report(result, out: str, a: Dict, s: Dict) -> None:
                          ["window at the gauge", "start [µs]", "end [µs]"], numeric=(1, 2))
     units = s["units"]
     keys = [(k, s[k], units.get(k, ""), LAB_DOC.get(k, DOC.get(k, ""))) for k in s
-            if k not in ("params", "units", "notes", "lab_notes", "file") + SIM_ONLY]
+            if k not in ("params", "units", "notes", "lab_notes", "file") + SIM_ONLY + _sim_energy_keys()]
     params = [(k, v) for k, v in (s.get("params") or {}).items()]
     m = a["meta"]
     links = " · ".join(f'<a href="{html.escape(c)}">{html.escape(os.path.basename(c))}</a>' for c in csvs)
