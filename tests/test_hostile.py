@@ -483,8 +483,19 @@ def test_nan_for_an_integer_parameter():
     one_line(shpb("run", "--set", "bar_elements=nan", "--out", "/nonexistent/x.h5"), "bar_elements", "integer")
 
 
-def test_schema_error_is_a_value_error():
-    assert issubclass(SchemaError, ValueError)
+def test_a_bad_result_file_raises_one_catchable_one_line_error(tmp_path):
+    """A caller that catches ValueError (or the postprocessor's own error) gets a crafted file's
+    refusal as one line naming the file, not a KeyError or an h5py traceback."""
+    from postprocess.schema import PostprocessError
+    bad = tmp_path / "bad.h5"
+    with h5py.File(bad, "w") as f:
+        f.attrs["schema_version"] = "1"
+        f["time"] = np.arange(10.0)
+    for catch in (ValueError, PostprocessError, SchemaError):
+        with pytest.raises(catch) as e:
+            read_result(str(bad))
+        msg = str(e.value)
+        assert "\n" not in msg and str(bad) in msg and "source" in msg
 
 
 if __name__ == "__main__":
