@@ -12,7 +12,6 @@ from shpbkit.model import build_model
 from shpbkit.params import parse_params
 from shpbkit.engines import PYTHON, ROOT, engine_env
 
-pytestmark = [pytest.mark.engine, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
@@ -27,10 +26,14 @@ def checks(tmp_path_factory, yade_available):
     return json.loads(out.read_text())["checks"]
 
 
+@pytest.mark.engine
+@pytest.mark.slow
 def test_five_cases_checked(checks):
     assert [c["params"] for c in checks] == [dict(c) for c in CHECKS + PAPER_CHECKS]
 
 
+@pytest.mark.engine
+@pytest.mark.slow
 def test_the_paper_reading_lattice_fails_where_the_two_strength_rules_say(checks):
     """The paper's section rule gives S_t = sigma_r F_SA / c_S(section); the tension test of that
     lattice then peaks at c_S(tension test) S_t: their ratio of sigma_r F_SA (0.504 at ks/kn = 1),
@@ -43,6 +46,8 @@ def test_the_paper_reading_lattice_fails_where_the_two_strength_rules_say(checks
     assert c["K_achieved"] == pytest.approx(c["K_target"], rel=0.02)
 
 
+@pytest.mark.engine
+@pytest.mark.slow
 @pytest.mark.parametrize("k", range(len(CHECKS)))
 def test_stiffness_and_strength_within_2_percent(checks, k):
     c = checks[k]
