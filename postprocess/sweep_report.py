@@ -27,7 +27,7 @@ import time
 from typing import Dict, List, Mapping, Optional, Sequence
 
 from . import findings as FD
-from .report import ReportError, fmt, html_page, table_html
+from .pages import ReportError, fmt, html_page, table_html
 from .schema import atomic_text, inside
 
 RUNS = "runs"

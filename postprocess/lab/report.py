@@ -197,7 +197,7 @@ def lab_report(result, out: str, a: Dict, s: Dict) -> None:
     """Write the lab report into the (staging) folder ``out``: figures, summary.json, CSV,
     report.html."""
     from ..export import export_csv
-    from ..report import _img, html_page, table_html
+    from ..pages import html_page, img as _img, table_html
     from ..summary import DOC
     os.makedirs(out, exist_ok=True)
     made: Dict[str, str] = {}
