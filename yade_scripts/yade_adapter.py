@@ -148,6 +148,7 @@ class Scene:
         self.inc_face, self.tr_face = int(inc[-1]), int(tr[0])
         (self.g_inc, self.g_tr) = [tuple(int(v) for v in g) for g in model.gauge_links]
         self.part = {int(b): int(model.kind[b]) for b in range(len(model.kind))}
+        self._is_grain = [int(k) == M.GRAIN for k in model.kind]
         self._views = None       # bodies' states and links' + bonds' phys in YADE's memory (energies, snapshots)
         if self.reader.kind == "view":
             try:
@@ -280,15 +281,23 @@ class Scene:
 
     def face_force(self, body, sign):
         """Sum of x-forces of the grains on a bar face element, compression positive: ``sign`` is -1
-        for the incident face (pushed towards -x), +1 for the transmitter face."""
+        for the incident face (pushed towards -x), +1 for the transmitter face.  Per interaction
+        (normalForce + shearForce)[0] acts on id2, minus on id1; summed in withBody's order (the
+        same bits as adding the vectors first: x components only, two reads fewer)."""
         tot = 0.0
-        part = self.part
+        grain = self._is_grain
         for I_ in O.interactions.withBody(body):
-            other = I_.id1 if I_.id2 == body else I_.id2
-            if not I_.isReal or part[other] != M.GRAIN:
-                continue
-            f = I_.phys.normalForce + I_.phys.shearForce  # acts on id2, minus on id1
-            tot += f[0] if I_.id2 == body else -f[0]  # x-force on the face element
+            i2 = I_.id2
+            if i2 == body:
+                if not grain[I_.id1] or not I_.isReal:
+                    continue
+                ph = I_.phys
+                tot += ph.normalForce[0] + ph.shearForce[0]
+            else:
+                if not grain[i2] or not I_.isReal:
+                    continue
+                ph = I_.phys
+                tot -= ph.normalForce[0] + ph.shearForce[0]
         return sign * tot
 
     SNAPSHOT_CHECK_EVERY = 50   # grain_snapshot() calls between two bitwise checks of the fast path
@@ -299,7 +308,7 @@ class Scene:
         phi(N) = phi(N+1) - w(N+1/2) dt, as arrays (G, 2), (G, 2), (G,) in the model's grain order.
         From the state view when there is one (checked bit for bit against the attribute path at
         the first and every SNAPSHOT_CHECK_EVERY-th call), else through attributes."""
-        if self._views is None or len(O.bodies) != self._nb:
+        if not self._views_valid():
             return self._grain_snapshot_attributes(dt)
         self._snapshot_calls += 1
         fast = self._grain_snapshot_view(dt)
@@ -359,7 +368,7 @@ class Scene:
         With the memory views (yade_scripts/bond_view.py) the same sums in the same order from
         numpy arrays; the first call and every ENERGY_CHECK_EVERY-th are checked bit for bit against
         the attribute path (:meth:`_energies_attributes`), a difference stops the run."""
-        if self._views is None or len(O.bodies) != self._nb:
+        if not self._views_valid():
             return self._energies_attributes()
         self._energy_calls += 1
         fast = self._energies_view()
@@ -371,6 +380,11 @@ class Scene:
                     f"state view: energy {bad[0]} = {fast[bad[0]]!r} differs from the attribute path's "
                     f"{ref[bad[0]]!r} (call {self._energy_calls}); set {bond_view.ENV}=attributes")
         return fast
+
+    def _views_valid(self):
+        """The views stand for the scene as built: every body still there (calibrate_lattice erases
+        the bars; len(O.bodies) does not count erasures, iterating does)."""
+        return self._views is not None and sum(1 for _ in O.bodies) == self._nb
 
     def _make_views(self, off):
         nb = len(self.m.kind)
