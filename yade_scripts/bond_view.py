@@ -1,27 +1,28 @@
-"""Fast, read-only access to the specimen bonds' state in YADE's own memory, guarded.
+"""Fast, read-only access to the specimen bonds (and the bodies' states, the links' forces) in
+YADE's own memory, guarded.
 
 YADE has no batch accessor for interactions: reading ``geom.penetrationDepth`` and
-``phys.shearForce`` of every intact bond through boost.python costs about 1 µs per bond per step,
+``phys.shearForce`` of every intact bond through boost.python costs 1-3 µs per bond per step,
 more than YADE's own step at 10^4 grains.  This module reads the same doubles straight from the C++
 objects with one numpy gather per step:
 
 * each object's address comes from its repr (``<ScGeom6D instance at 0x...>``);
-* the byte offsets of ``ScGeom.penetrationDepth``, ``ScGeom.normal``, ``CohFrictPhys.normalForce``
-  and ``CohFrictPhys.shearForce`` in this build are found once per scene on a *scratch*
-  interaction (two spheres in a scene of their own, removed afterwards): sentinel overlaps and
-  sentinel forces are written through the attributes, and the only offset that holds each of them
-  is the field's;
-* a read-only float64 numpy array spans the objects' memory; per step ``view[index]`` gathers every
-  intact bond's penetration depth and shear force, and tau^2 is formed in Eigen's summation order
-  (x^2 + (y^2 + z^2)), checked against ``Vector3.squaredNorm`` at start.
+* the byte offsets of the fields read (ScGeom6D ``penetrationDepth``, ``normal``; CohFrictPhys
+  ``normalForce``, ``shearForce``, ``kn``, ``ks``; State ``pos``, ``vel``, ``angVel``, ``mass``,
+  ``inertia``) are found once per scene on *scratch* interactions (two sphere pairs in a YADE scene
+  of their own, reset afterwards): sentinel overlaps, directions, forces and states are written
+  through the attributes, and the only offset that holds a field's sentinel in both is the field's;
+* a read-only float64 numpy array spans the fields; per step ``np.take`` gathers every intact
+  bond's penetration depth and shear force, and tau^2 is formed in Eigen's summation order
+  (x^2 + (y^2 + z^2)), checked against ``Vector3.squaredNorm`` and ``dot`` at start.
 
-The guard.  At start every bond's values are compared bit for bit with the attribute reads (as
-well as the summation order), and again at every ``CHECK_EVERY``-th read.  An unknown layout
-(repr without an address, no unique offset, an address outside the process's readable memory, a
-bond of another class) is a :class:`LayoutError`: with the default reader the scene falls back to
-the attribute path and says so in a ``WARNING:`` protocol line; with ``SHPB_YADE_BOND_READER=view``
-it is an error.  A mismatch during the run is a :class:`BondViewMismatch`, always an error (the
-steps since the last check cannot be trusted).  So the fast path is never silently wrong.
+The guard.  At start every bond's values are compared bit for bit with the attribute reads, and
+again at every ``CHECK_EVERY``-th read.  An unknown layout (repr without an address, no unique
+offset, an address outside the process's readable memory, an object of another class, a start
+check that differs) is a :class:`LayoutError`: with the default reader the scene falls back to the
+attribute path and says so in a ``WARNING:`` protocol line; with ``SHPB_YADE_BOND_READER=view`` it
+is an error.  A mismatch during the run is a :class:`BondViewMismatch`, always an error (the steps
+since the last check cannot be trusted).  So the fast path is never silently wrong.
 
 ``SHPB_YADE_BOND_READER`` (about the process, not the physics: both readers give the same bits,
 tested): ``auto`` (default: the view, the attribute path if the layout is not recognised),
