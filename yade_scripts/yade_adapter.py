@@ -563,13 +563,8 @@ def simulate(model: M.Model, rec: Recording, options=None, emit=_print) -> dict:
         if it % every == 0:
             k = it // every
             snap_t[k] = it * dt
-            for n_, g in enumerate(grains):
-                st = bodies[g].state
-                v, f = st.vel, forces.f(g)
-                gpos[k, n_] = (st.pos[0] - v[0] * dt, st.pos[1] - v[1] * dt)
-                gvel[k, n_] = (v[0] - f[0] * dt / (2 * st.mass), v[1] - f[1] * dt / (2 * st.mass))
-                ang, ax = st.ori.toAngleAxis()
-                grot[k, n_] = ang * ax[2] - st.angVel[2] * dt
+            if len(grains):
+                gpos[k], gvel[k], grot[k] = sc.grain_snapshot(dt)
             intact[k] = sc.alive
             for name, v in sc.energies().items():
                 energy[name][k] = v
