@@ -148,8 +148,8 @@ def _read_bytes(path: str) -> bytes:
     if os.path.exists(path) and not os.path.isdir(path):
         check_input(path, error=LabRecordError)    # a FIFO or a device: refused, never opened
     try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_TABLE_BYTES + 1)
+        with open(path, "rb") as fh:     # (a read of MAX_TABLE_BYTES would allocate that much at once)
+            data = fh.read(min(os.fstat(fh.fileno()).st_size, MAX_TABLE_BYTES) + 1)
         if len(data) > MAX_TABLE_BYTES:
             raise LabRecordError(f"{path}: a file of more than {MAX_TABLE_BYTES} bytes is not allowed: expected at "
                                  f"most {MAX_TABLE_BYTES} bytes (limit 'table size')")
@@ -381,7 +381,8 @@ def _xlsx_archive(path: str):
     try:
         z = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, OSError, ValueError) as e:
-        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: "
+                             f"{' '.join(str(e).split())[:200]})") from None
     try:
         infos = z.infolist()
         if len(infos) > XLSX_MAX_MEMBERS:
@@ -404,7 +405,8 @@ def _xlsx_archive(path: str):
                 with z.open(i) as fh:
                     head = fh.read(XLSX_PROLOG)
             except Exception as e:  # noqa: BLE001 - a damaged part: zlib.error, BadZipFile, CRC ...
-                raise LabRecordError(f"{path}: part {i.filename} cannot be read ({type(e).__name__}: {e})") from None
+                raise LabRecordError(f"{path}: part {i.filename[:100]} cannot be read ({type(e).__name__}: "
+                                     f"{' '.join(str(e).split())[:200]})") from None
             if head[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in head[:4]:
                 text = head.decode("utf-16", errors="ignore")
             else:
@@ -507,8 +509,9 @@ def _xlsx_rows(path: str, sheet: Optional[str]):
     _xlsx_archive(path).close()
     try:
         wb = openpyxl.load_workbook(path, read_only=True, data_only=True)
-    except Exception as e:    # zipfile.BadZipFile, KeyError, InvalidFileException ...
-        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+    except Exception as e:    # zipfile.BadZipFile, KeyError, InvalidFileException, XML errors ...
+        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: "
+                             f"{' '.join(str(e).split())[:200]})") from None
     try:
         names = list(wb.sheetnames)
         if not names:
