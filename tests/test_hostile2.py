@@ -252,7 +252,7 @@ def test_xlsx_claiming_the_whole_sheet_with_empty_rows_is_read_quickly(tmp_path)
         x = x.replace(b'<dimension ref="A1:C101"/>', b'<dimension ref="A1:XFD1048576"/>')
         return x.replace(b"</sheetData>", empty + b"</sheetData>")
     p = rewrite(base, tmp_path / "claim.xlsx", SHEET, edit)
-    assert os.path.getsize(p) < 2 * 2 ** 20
+    assert os.path.getsize(p) < 3 * 2 ** 20          # the 2.5 MB file (over 150 s before)
     code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (2 ** 30, 2 ** 30)); "
             "from postprocess.lab.tables import read_table; t = read_table(sys.argv[1]); print(t.ncols, len(t.lines))")
     t = time.time()
