@@ -632,6 +632,10 @@ def test_work_the_postprocessor_cannot_read_back_is_refused_before_running(tmp_p
     monkeypatch.setattr(tables, "MAX_ROWS", 100)
     with pytest.raises(LabRecordError, match="limit 'rows'"):
         tables.read_table(lab_csv(tmp_path / "lab.csv", n=500))
+    monkeypatch.undo()
+    monkeypatch.setenv("SHPB_MAX_SAMPLES", "400")       # rows the reader takes but summary would refuse
+    with pytest.raises(LabRecordError, match="500 data rows"):
+        tables.read_table(lab_csv(tmp_path / "lab2.csv", n=500))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -331,6 +331,10 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
                              f"(delimiter {delim!r}); check the file or give --delimiter")
     first = next((i for i, r in enumerate(split) if r is not None
                   and all(j < len(r) and _is_number(r[j], dec_comma) for j in numeric)), None)
+    from ..schema import max_samples
+    if first is not None and len(split) - first > max_samples():   # summary would refuse it after the import
+        raise LabRecordError(f"{path}: {len(split) - first} data rows are not allowed: expected at most "
+                             f"{max_samples()} (limit 'rows': the samples the postprocessor reads, SHPB_MAX_SAMPLES)")
     if None in split[:(first or 0) + 51]:            # the data start late: split everything after all
         split = _split_rows(texts[:len(split)], split_char)
         first = next(i for i, r in enumerate(split)
