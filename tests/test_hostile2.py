@@ -699,3 +699,17 @@ def test_calibrate_writes_ordinary_files_fsynced_and_leaves_no_temp_file(tmp_pat
     with pytest.raises(OSError):
         calibrate.write_atomic(str(f), "newer\n")
     assert f.read_text() == "new\n" and os.listdir(tmp_path) == ["calibration.json"]
+
+
+def test_a_full_disk_while_caching_a_packing_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+    from shpbkit.params import parse_assignments
+    packing = _fake_pack(tmp_path, monkeypatch, [])
+    p = parse_assignments(["specimen=packing", "specimen_resolution=49"])
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError, match="No space left"):
+        packing.make(p)
+    assert os.listdir(os.path.dirname(packing.path(p))) == []
