@@ -208,7 +208,8 @@ def file_kind(mode: int) -> str:
 
 
 def _check_length(path: str, field: Optional[str]) -> None:
-    who = f"{field} {path[:60]!r}{'...' if len(path) > 60 else ''}" if field else f"{path[:60]}..."
+    short = path[:60] + ("..." if len(path) > 60 else "")
+    who = f"{field} {short!r}" if field else short
     b = os.fsencode(path)
     if len(b) > PATH_MAX:
         raise TargetError(f"{who}: a path of {len(b)} bytes is not allowed: expected at most {PATH_MAX} bytes")

@@ -297,6 +297,7 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
         raise SweepError(table_message(e)) from None
     runs: Dict[str, Run] = {}
     order = []
+    work_notes: Dict[str, Optional[str]] = {}
     for j in jobs:
         if j.env:
             raise SweepError(f"{table}:{j.line} column '!{sorted(j.env)[0]}' = {j.env[sorted(j.env)[0]]!r} is not "
@@ -320,7 +321,11 @@ def plan(table: str, out: str, engine: str = "yade", base: Optional[Params] = No
                 m = build_model(p)
                 from .model import check_work
                 # dt against the critical step; a run whose result could not be read back is refused
-                note = check_work(p, m)
+                # (~0.1 s a model: once per row, the seeds of an ensemble share masses and stiffnesses)
+                wk = p.replace(seed=1).to_json()
+                if wk not in work_notes:
+                    work_notes[wk] = check_work(p, m)
+                note = work_notes[wk]
             except KitError as e:
                 raise SweepError(f"{table}:{j.line} ({j.description}): {e}") from None
             k = run_key(p, engine, options)
