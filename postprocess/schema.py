@@ -644,7 +644,10 @@ def check_self_contained(path: str, f) -> None:
     count = 0
     while stack:
         prefix, g = stack.pop()
-        addr = h5py.h5o.get_info(g.id).addr
+        info = h5py.h5o.get_info(g.id)
+        addr = getattr(info, "addr", None)
+        if addr is None:           # HDF5 1.12: object tokens instead of addresses
+            addr = getattr(info, "token", None) or g.name
         if addr in seen:
             continue
         seen.add(addr)

@@ -430,7 +430,7 @@ def _xlsx_archive(path: str):
 _COL = re.compile(r"([A-Za-z]{1,3})")
 
 
-def _sheet_cells(path: str, src, shared: List[str]):
+def _sheet_cells(path: str, src, shared: List[str], date_styles=(), epoch=None):
     """(row number, cells as strings) of every row of a sheet's XML, streamed: each cell is dropped
     from the tree as soon as it is read, so the memory is that of the cells kept (bounded by
     XLSX_MAX_CELLS) whatever the sheet's claimed dimension, empty rows or row attributes."""
@@ -478,8 +478,13 @@ def _sheet_cells(path: str, src, shared: List[str]):
                     raise LabRecordError(f"{path}: row {row_no}: shared string {v[:20]!r} does not exist") from None
             elif t in ("n", ""):
                 try:     # as openpyxl reads a number: an int unless it has a '.' or an exponent
-                    text = repr(float(v if any(c in v for c in ".eE") else int(v)))
-                except ValueError:
+                    num = float(v if any(c in v for c in ".eE") else int(v))
+                    text = repr(num)
+                    style = el.get("s")
+                    if style is not None and style.isdigit() and int(style) in date_styles:
+                        from openpyxl.utils.datetime import from_excel
+                        text = str(from_excel(num, epoch) if epoch is not None else from_excel(num))
+                except (ValueError, OverflowError, TypeError):
                     text = v
             elif t == "b":
                 text = "True" if v.strip() in ("1", "true") else "False"
@@ -537,7 +542,9 @@ def _xlsx_rows(path: str, sheet: Optional[str]):
         ws = wb[name]
         try:
             with ws._get_source() as src:
-                for i, cells in _sheet_cells(path, src, list(getattr(ws, "_shared_strings", None) or [])):
+                for i, cells in _sheet_cells(path, src, list(getattr(ws, "_shared_strings", None) or []),
+                                             set(getattr(wb, "_date_formats", None) or ()),
+                                             getattr(wb, "epoch", None)):
                     if cells and not cells[0].lstrip().startswith("#"):
                         lines.append(i)
                         rows.append(cells)
