@@ -214,7 +214,8 @@ def file_kind(mode: int) -> str:
 
 
 def _check_length(path: str, field: Optional[str]) -> None:
-    who = f"{field} {path[:60]!r}{'...' if len(path) > 60 else ''}" if field else f"{path[:60]}..."
+    short = path[:60] + ("..." if len(path) > 60 else "")
+    who = f"{field} {short!r}" if field else short
     b = os.fsencode(path)
     if len(b) > PATH_MAX:
         raise TargetError(f"{who}: a path of {len(b)} bytes is not allowed: expected at most {PATH_MAX} bytes")
@@ -650,7 +651,10 @@ def check_self_contained(path: str, f) -> None:
     count = 0
     while stack:
         prefix, g = stack.pop()
-        addr = h5py.h5o.get_info(g.id).addr
+        info = h5py.h5o.get_info(g.id)
+        addr = getattr(info, "addr", None)
+        if addr is None:           # HDF5 1.12: object tokens instead of addresses
+            addr = getattr(info, "token", None) or g.name
         if addr in seen:
             continue
         seen.add(addr)

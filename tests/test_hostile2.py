@@ -252,7 +252,7 @@ def test_xlsx_claiming_the_whole_sheet_with_empty_rows_is_read_quickly(tmp_path)
         x = x.replace(b'<dimension ref="A1:C101"/>', b'<dimension ref="A1:XFD1048576"/>')
         return x.replace(b"</sheetData>", empty + b"</sheetData>")
     p = rewrite(base, tmp_path / "claim.xlsx", SHEET, edit)
-    assert os.path.getsize(p) < 2 * 2 ** 20
+    assert os.path.getsize(p) < 3 * 2 ** 20          # the 2.5 MB file (over 150 s before)
     code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (2 ** 30, 2 ** 30)); "
             "from postprocess.lab.tables import read_table; t = read_table(sys.argv[1]); print(t.ncols, len(t.lines))")
     t = time.time()
@@ -633,6 +633,10 @@ def test_work_the_postprocessor_cannot_read_back_is_refused_before_running(tmp_p
     monkeypatch.setattr(tables, "MAX_ROWS", 100)
     with pytest.raises(LabRecordError, match="limit 'rows'"):
         tables.read_table(lab_csv(tmp_path / "lab.csv", n=500))
+    monkeypatch.undo()
+    monkeypatch.setenv("SHPB_MAX_SAMPLES", "400")       # rows the reader takes but summary would refuse
+    with pytest.raises(LabRecordError, match="500 data rows"):
+        tables.read_table(lab_csv(tmp_path / "lab2.csv", n=500))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -696,3 +700,17 @@ def test_calibrate_writes_ordinary_files_fsynced_and_leaves_no_temp_file(tmp_pat
     with pytest.raises(OSError):
         calibrate.write_atomic(str(f), "newer\n")
     assert f.read_text() == "new\n" and os.listdir(tmp_path) == ["calibration.json"]
+
+
+def test_a_full_disk_while_caching_a_packing_leaves_nothing(tmp_path, monkeypatch):
+    import errno
+    from shpbkit.params import parse_assignments
+    packing = _fake_pack(tmp_path, monkeypatch, [])
+    p = parse_assignments(["specimen=packing", "specimen_resolution=49"])
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError, match="No space left"):
+        packing.make(p)
+    assert os.listdir(os.path.dirname(packing.path(p))) == []

@@ -149,8 +149,8 @@ def _read_bytes(path: str) -> bytes:
     if os.path.exists(path) and not os.path.isdir(path):
         check_input(path, error=LabRecordError)    # a FIFO or a device: refused, never opened
     try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_TABLE_BYTES + 1)
+        with open(path, "rb") as fh:     # (a read of MAX_TABLE_BYTES would allocate that much at once)
+            data = fh.read(min(os.fstat(fh.fileno()).st_size, MAX_TABLE_BYTES) + 1)
         if len(data) > MAX_TABLE_BYTES:
             raise LabRecordError(f"{path}: a file of more than {MAX_TABLE_BYTES} bytes is not allowed: expected at "
                                  f"most {MAX_TABLE_BYTES} bytes (limit 'table size')")
@@ -332,6 +332,10 @@ def read_table(path: str, delimiter: Optional[str] = None, sheet: Optional[str] 
                              f"(delimiter {delim!r}); check the file or give --delimiter")
     first = next((i for i, r in enumerate(split) if r is not None
                   and all(j < len(r) and _is_number(r[j], dec_comma) for j in numeric)), None)
+    from ..schema import max_samples
+    if first is not None and len(split) - first > max_samples():   # summary would refuse it after the import
+        raise LabRecordError(f"{path}: {len(split) - first} data rows are not allowed: expected at most "
+                             f"{max_samples()} (limit 'rows': the samples the postprocessor reads, SHPB_MAX_SAMPLES)")
     if None in split[:(first or 0) + 51]:            # the data start late: split everything after all
         split = _split_rows(texts[:len(split)], split_char)
         first = next(i for i, r in enumerate(split)
@@ -416,7 +420,8 @@ def _xlsx_archive(path: str):
     try:
         z = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, OSError, ValueError) as e:
-        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: "
+                             f"{' '.join(str(e).split())[:200]})") from None
     try:
         infos = z.infolist()
         if len(infos) > XLSX_MAX_MEMBERS:
@@ -439,7 +444,8 @@ def _xlsx_archive(path: str):
                 with z.open(i) as fh:
                     head = fh.read(XLSX_PROLOG)
             except Exception as e:  # noqa: BLE001 - a damaged part: zlib.error, BadZipFile, CRC ...
-                raise LabRecordError(f"{path}: part {i.filename} cannot be read ({type(e).__name__}: {e})") from None
+                raise LabRecordError(f"{path}: part {i.filename[:100]} cannot be read ({type(e).__name__}: "
+                                     f"{' '.join(str(e).split())[:200]})") from None
             if head[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in head[:4]:
                 text = head.decode("utf-16", errors="ignore")
             else:
@@ -459,7 +465,7 @@ def _xlsx_archive(path: str):
 _COL = re.compile(r"([A-Za-z]{1,3})")
 
 
-def _sheet_cells(path: str, src, shared: List[str]):
+def _sheet_cells(path: str, src, shared: List[str], date_styles=(), epoch=None):
     """(row number, cells as strings) of every row of a sheet's XML, streamed: each cell is dropped
     from the tree as soon as it is read, so the memory is that of the cells kept (bounded by
     XLSX_MAX_CELLS) whatever the sheet's claimed dimension, empty rows or row attributes."""
@@ -507,8 +513,13 @@ def _sheet_cells(path: str, src, shared: List[str]):
                     raise LabRecordError(f"{path}: row {row_no}: shared string {v[:20]!r} does not exist") from None
             elif t in ("n", ""):
                 try:     # as openpyxl reads a number: an int unless it has a '.' or an exponent
-                    text = repr(float(v if any(c in v for c in ".eE") else int(v)))
-                except ValueError:
+                    num = float(v if any(c in v for c in ".eE") else int(v))
+                    text = repr(num)
+                    style = el.get("s")
+                    if style is not None and style.isdigit() and int(style) in date_styles:
+                        from openpyxl.utils.datetime import from_excel
+                        text = str(from_excel(num, epoch) if epoch is not None else from_excel(num))
+                except (ValueError, OverflowError, TypeError):
                     text = v
             elif t == "b":
                 text = "True" if v.strip() in ("1", "true") else "False"
@@ -542,8 +553,9 @@ def _xlsx_rows(path: str, sheet: Optional[str]):
     _xlsx_archive(path).close()
     try:
         wb = openpyxl.load_workbook(path, read_only=True, data_only=True)
-    except Exception as e:    # zipfile.BadZipFile, KeyError, InvalidFileException ...
-        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: {e})") from None
+    except Exception as e:    # zipfile.BadZipFile, KeyError, InvalidFileException, XML errors ...
+        raise LabRecordError(f"{path}: is not a readable .xlsx workbook ({type(e).__name__}: "
+                             f"{' '.join(str(e).split())[:200]})") from None
     try:
         names = list(wb.sheetnames)
         if not names:
@@ -565,7 +577,9 @@ def _xlsx_rows(path: str, sheet: Optional[str]):
         ws = wb[name]
         try:
             with ws._get_source() as src:
-                for i, cells in _sheet_cells(path, src, list(getattr(ws, "_shared_strings", None) or [])):
+                for i, cells in _sheet_cells(path, src, list(getattr(ws, "_shared_strings", None) or []),
+                                             set(getattr(wb, "_date_formats", None) or ()),
+                                             getattr(wb, "epoch", None)):
                     if cells and not cells[0].lstrip().startswith("#"):
                         lines.append(i)
                         rows.append(cells)
