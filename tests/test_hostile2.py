@@ -705,12 +705,12 @@ def test_calibrate_writes_ordinary_files_fsynced_and_leaves_no_temp_file(tmp_pat
 def test_a_full_disk_while_caching_a_packing_leaves_nothing(tmp_path, monkeypatch):
     import errno
     from shpbkit.params import parse_assignments
-    packing = _fake_pack(tmp_path, monkeypatch, [])
+    packing, packer = _fake_pack(tmp_path, monkeypatch, [])
     p = parse_assignments(["specimen=packing", "specimen_resolution=49"])
 
     def full(fd):
         raise OSError(errno.ENOSPC, "No space left on device")
     monkeypatch.setattr(os, "fsync", full)
     with pytest.raises(OSError, match="No space left"):
-        packing.make(p)
+        packer.make(p)
     assert os.listdir(os.path.dirname(packing.path(p))) == []
