@@ -105,7 +105,8 @@ def test_sparse_stiffness_sums_like_the_dense_loop(base):
     Kref, Mref = dense_reference(base)
     np.testing.assert_array_equal(K.toarray(), Kref)
     dt = S.critical_time_step(build())                      # auto: the dense path for ~480 DOFs
-    assert dt == 2.0 / math.sqrt(dense_omega2(Kref, Mref))
+    with S.single_threaded_blas():                          # the kit's eigenvalue runs on one BLAS thread
+        assert dt == 2.0 / math.sqrt(dense_omega2(Kref, Mref))
 
 
 @pytest.mark.parametrize("kw", [{}, {"ks_kn": 0.0}, {"kbd_kab": 2.0}, {"lam": 0.2}, {"bar_elements": 300}],
