@@ -2,38 +2,26 @@
 
 ``write_case(params, folder)`` writes, from :func:`shpbkit.model.build_model`:
 
-  shpb.data      atoms (bar elements, face atoms, grains) and bonds (bar links, specimen bonds)
-  in.setup       everything up to (not including) the run: styles, contact stiffnesses, fixes
-  in.shpb        ``include in.setup`` + per-step output of the gauge signals to gauges.txt + ``run N``
-                 (this is what plain ``liggghts -in in.shpb`` runs)
-  layout.json    ids, types and constants the Python driver (shpb_liggghts.py) and the plain-run
-                 reader need
+  shpb.data      one atom per model body (atom tag = model body id + 1): bar elements (type 1) and
+                 grains (type 2), positions, diameters and initial velocities;
+  in.setup       styles, groups, the integrators and the kit's fix ``shpb/model`` (the C++ add-on,
+                 liggghts_inputs/addon/shpb_addon.cpp), everything up to the run;
+  layout.json    the constants the driver (shpb_liggghts.py) passes to the add-on.
 
-Command line (cases named as in the YADE scripts; see CASES):
+Command line (cases named as in the YADE scripts; see shpbkit.cases.CASES):
   /usr/bin/python3 -m liggghts_inputs.generate CASE FOLDER [--set KEY=VALUE ...]
-  cd FOLDER && liggghts -in in.shpb -log log.liggghts        # plain LIGGGHTS, no failure criterion
-  mpirun --allow-run-as-root -np 2 liggghts -in in.shpb       # the same on two processes
+The scene needs the add-on, which the ``liggghts`` executable cannot load: the kit runs it through
+the library (``./shpb run --engine liggghts``).
 
-Mapping (docs/crosscheck.md has the full list and the measured effect of each difference)
-  * bar and striker elements: granular atoms of diameter a moving along x only (fix nve: no
-    rotation; fix setforce NULL 0 0); links: harmonic bonds, K = k/2 (LIGGGHTS's energy is
-    K (r - r0)^2), r0 = a; no contact inside a bar (one molecule per bar, neigh_modify exclude
-    molecule all);
-  * striker -> incident bar and (specimen none) incident -> transmitter bar: granular contacts
-    (pair gran, hooke/stiffness, kn = k, kt = 0, no friction): compression only;
-  * bar face (a YADE Box): the face element is a stack of NF face atoms (one per row of end
-    grains, at the grain's y), radius R_f, each of mass m_e/NF, moving along x only; fix
-    aveforce gives each the group's mean x force, so the stack translates as one rigid body of
-    mass m_e: the YADE Box's equation of motion.  The link to the next element is a harmonic
-    bond to the middle face atom (along x).  Face contacts: hooke/stiffness kn = kn_ab,
-    kt = ks_ab, friction mu (the normal is the line of centres, not x: see docs);
-  * grains: granular atoms (diameter D, density set for the model's mass), 2D (dimension 2,
-    fix enforce2d), fix nve/sphere; LIGGGHTS's inertia is that of a sphere (0.4 m R^2; the
-    model's disk has 0.5 m R^2);
-  * specimen bonds: harmonic bonds, one bond type per bond, K = kn/2, r0 = initial distance
-    (stress-free at t = 0, also across the b-d gap); no shear spring (LIGGGHTS has no such
-    bond style); grain-grain contacts are excluded (grains form one molecule): a bonded pair
-    feels only its bond.  Breaking a bond (driver): bond_coeff T 0 r0, later delete_bonds.
+Mapping (docs/crosscheck.md has the list and the measured effect of each difference)
+  * every body is a granular atom of the model's radius; its mass is set exactly (the add-on writes
+    LIGGGHTS's rmass and radius from the model; the data file's density is a placeholder);
+  * bar and striker elements: ``fix nve`` (no rotation), ``fix setforce NULL 0 0`` (x only);
+  * grains: ``fix nve/sphere`` in ``dimension 2`` (LIGGGHTS 3.8's fix nve/sphere uses the disk
+    inertia 0.5 m R^2 in 2D, the model's), ``fix enforce2d``;
+  * every interaction (bar links, specimen bonds, striker contact, grain-grain and grain-face
+    contacts, the bar faces as YADE's flat Box faces) is evaluated by the add-on with YADE's
+    CohFrict formulas; there is no pair style and no bond style.
 """
 from __future__ import annotations
 
@@ -43,279 +31,168 @@ import math
 import os
 import sys
 
-import numpy as np
-
 if __package__ in (None, ""):
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from shpbkit import model as M  # noqa: E402
 from shpbkit.cases import CASES, case_params  # noqa: E402,F401  (the named cases live in the kit)
 
-# atom types; grain g has its own type FIRST_GRAIN_TYPE + g, so that the contact of a bonded pair
-# can be excluded pair by pair (neigh_modify exclude type Ti Tj) and re-admitted when the bond fails
-T_STRIKER, T_INC, T_TR, T_FACE_INC, T_FACE_TR = 1, 2, 3, 4, 5
-FIRST_GRAIN_TYPE = 6
-# bond types 1..5 for bars; specimen bonds from FIRST_BOND_TYPE on, one type each
-B_STRIKER, B_INC, B_TR, B_FACE_INC, B_FACE_TR = 1, 2, 3, 4, 5
-FIRST_BOND_TYPE = 6
-# radius [m] of the face sphere: its surface deviates from the plane x = face by y^2/(2 R_f), i.e. by
-# 0.2 um at the lattice's edge (y = 11 mm) against face-contact overlaps of ~20 um; its round-off
-# grows with R_f (quantum R_f*eps).  300 m: elastic difference to YADE's flat face 7e-4 (nRMS of
-# P1), MPI np 2 against serial 3e-10 (measured; 1000 m gave 2e-4 and 1.1e-9)
-# The kit's runs take it from the engine option face_radius (shpbkit.engines.base.EngineOptions,
-# stored in the result); this is its default.
-FACE_RADIUS = 300.0
+T_BAR, T_GRAIN = 1, 2
+# adhesion [N] of links and intact bonds: the law never breaks them (the kit's criterion does), as
+# yade_adapter.BIG
+BIG = 1e30
+# interaction geometry (shpb_addon.cpp)
+SPHERE_SPHERE, BOX_SPHERE = 0, 1
+# energy classes (shpb_addon.cpp Cls)
+C_STRIKER, C_INCIDENT, C_TRANSMITTED, C_SPECIMEN, C_CONTACTS = range(5)
+
 
 def _r(x):
     return repr(float(x))
 
 
-def layout(model: M.Model, face_radius: float = FACE_RADIUS):
-    """Atom list, bond list and the bookkeeping of the LIGGGHTS scene (pure numpy, no files).
-    Each specimen bond keeps its own tensile limit, ``model.inter_St`` of its interaction."""
+def ip2_kn_ks(E1, R1, V1, E2, R2, V2):
+    """YADE's Ip2_CohFrictMat_CohFrictMat_CohFrictPhys stiffnesses of a new contact (same operation
+    order, so the same doubles): kn = 2 E1 R1 E2 R2 / (E1 R1 + E2 R2), ks likewise with E V."""
+    kn = 2.0 * E1 * R1 * E2 * R2 / (E1 * R1 + E2 * R2)
+    ks = 2.0 * E1 * R1 * V1 * E2 * R2 * V2 / (E1 * R1 * V1 + E2 * R2 * V2) if (V1 and V2) else 0.0
+    return kn, ks
+
+
+def layout(model: M.Model, drop_bond_shear: bool = False):
+    """Everything the driver passes to the add-on (pure numbers, no files).  Atom tag = body + 1.
+    Each specimen bond keeps its own tensile limit (``model.inter_St``)."""
     p = model.params
     a = model.element_length
     k = model.k_link
-    lattice = p.specimen == "lattice"
-    R_f = float(face_radius) if lattice else a / 2
-    atoms = []   # (id, type, x, y, diameter, mass, molecule, body)  body = model body id (face atoms: the face body)
-    body_atom = {}
-    face_atoms = {"incident": [], "transmitted": []}
-    mol = {M.STRIKER: 1, M.INCIDENT: 2, M.TRANSMITTED: 3}
-    tmap = {M.STRIKER: T_STRIKER, M.INCIDENT: T_INC, M.TRANSMITTED: T_TR}
-    ngr = len(model.ids_grains)
-    ntypes = FIRST_GRAIN_TYPE - 1 + max(ngr, 1)
-    faces = {int(b): ("incident" if int(model.kind[b]) == M.INCIDENT else "transmitted") for b in model.face_body}
-    for b in range(len(model.kind)):
-        kd = int(model.kind[b])
-        x, y = model.pos[b]
-        aid = len(atoms) + 1
-        if b in faces:
-            # the face element: a small bar atom (carries the link, too small to touch a grain) and a
-            # huge face sphere whose surface is the flat face; equal masses, fix aveforce: one rigid body
-            side = faces[b]
-            atoms.append((aid, tmap[kd], x, y, a / 2, model.mass[b] / 2, mol[kd], b))
-            xf = x + a / 2 - R_f if side == "incident" else x - a / 2 + R_f
-            atoms.append((aid + 1, T_FACE_INC if side == "incident" else T_FACE_TR, xf, 0.0, 2 * R_f,
-                          model.mass[b] / 2, mol[kd], b))
-            face_atoms[side] = [aid, aid + 1]
-        elif kd == M.GRAIN:
-            gno = int(model.index_in_part[b])
-            atoms.append((aid, FIRST_GRAIN_TYPE + gno, x, y, 2 * model.radius[b], model.mass[b], 10 + gno, b))
-        else:
-            atoms.append((aid, tmap[kd], x, y, 2 * model.radius[b], model.mass[b], mol[kd], b))
-        body_atom[b] = aid
-    pos = {a_[0]: (a_[2], a_[3]) for a_ in atoms}
-    bonds = []     # (bond id, type, atom1, atom2, K, r0, model interaction index)
-    coeffs = {}    # bond type -> (K, r0)
-    specimen_bonds = []  # rows: (bond type, atom1, atom2, kn, r0, S_t, model index)
-    for n_, ((i, j), kd, kn) in enumerate(zip(model.inter_pairs, model.inter_kind, model.inter_kn)):
-        ai, aj = body_atom[int(i)], body_atom[int(j)]
-        r0 = math.dist(pos[ai], pos[aj])
-        if kd == M.LINK:
-            part = int(model.kind[i])
-            t = {M.STRIKER: B_STRIKER, M.INCIDENT: B_INC, M.TRANSMITTED: B_TR}[part]
-            coeffs[t] = (kn / 2, r0)
-            bonds.append((len(bonds) + 1, t, ai, aj, kn / 2, r0, n_))
-        elif kd in (M.BOND_AB, M.BOND_BD):
-            t = FIRST_BOND_TYPE + len(specimen_bonds)
-            coeffs[t] = (kn / 2, r0)
-            bonds.append((len(bonds) + 1, t, ai, aj, kn / 2, r0, n_))
-            specimen_bonds.append((t, ai, aj, float(kn), r0, float(model.inter_St[n_]), n_))
-    for t in (B_STRIKER, B_INC, B_TR, B_FACE_INC, B_FACE_TR):
-        coeffs.setdefault(t, (k / 2, a))
-    # contact stiffness per atom-type pair (hooke/stiffness): kn, kt, friction
-    NT = ntypes
-    kn = np.full((NT, NT), k)
-    kt = np.zeros((NT, NT))
-    fr = np.zeros((NT, NT))
-
-    def setp(t1, t2, kn_, kt_, mu_):
-        for u, v in ((t1, t2), (t2, t1)):
-            kn[u - 1, v - 1], kt[u - 1, v - 1], fr[u - 1, v - 1] = kn_, kt_, mu_
-    setp(T_STRIKER, T_INC, k, 0.0, 0.0)
-    setp(T_INC, T_TR, k, 0.0, 0.0)
-    gt = list(range(FIRST_GRAIN_TYPE, FIRST_GRAIN_TYPE + ngr))
-    for t1 in gt:
-        for t2 in gt:
-            setp(t1, t2, model.kn_ab, model.ks_ab, p.mu_grain)   # dynamic contacts (cohesionless)
-        for tf in (T_FACE_INC, T_FACE_TR):
-            setp(t1, tf, model.kn_ab, model.ks_ab, p.mu)
-    atype = {a_[0]: a_[1] for a_ in atoms}
-    excl = [(atype[r[1]], atype[r[2]]) for r in specimen_bonds]  # per bond: the type pair to exclude
-    inc, tr = model.ids_incident, model.ids_transmitted
+    nb = len(model.kind)
+    lattice = p.specimen != "none"
+    faces = {int(b) for b in model.face_body}
+    Rg = model.D / 2
+    role = [int(kd) for kd in model.kind]     # 0 striker 1 incident 2 transmitted 3 grain
+    cls_of_part = {M.STRIKER: C_STRIKER, M.INCIDENT: C_INCIDENT, M.TRANSMITTED: C_TRANSMITTED}
+    inter = []            # (t1, t2, geom, cls, bond, kn, ks, tanphi, adhesion, St, env, gauge)
     (gi1, gi2), (gt1, gt2) = model.gauge_links
-    xs = [a_[2] for a_ in atoms]
-    radii = [a_[4] / 2 for a_ in atoms]
-    L = dict(
-        natoms=len(atoms), nbonds=len(bonds), ntypes=ntypes, grain_types=gt, bond_exclusions=excl, nbondtypes=FIRST_BOND_TYPE - 1 + len(specimen_bonds),
-        R_f=R_f, a=a, k=k, EF=p.bar_EF, lattice=lattice, neigh_style="nsq" if lattice else "bin",
-        xlo=min(xs) - 0.1, xhi=max(xs) + 0.1, ylo=-0.1, yhi=0.1, zlo=-(2 * R_f + 1.0), zhi=2 * R_f + 1.0,
-        skin=min(0.2 * model.D, 0.5e-3), cut=2 * max(radii),
-        atoms=atoms, bonds=bonds, coeffs=coeffs, specimen_bonds=specimen_bonds,
-        kn=kn.tolist(), kt=kt.tolist(), friction=fr.tolist(),
-        face_atoms=face_atoms, body_atom={int(b): int(v) for b, v in body_atom.items()},
-        gauge_inc=(body_atom[int(gi1)], body_atom[int(gi2)]), gauge_tr=(body_atom[int(gt1)], body_atom[int(gt2)]),
-        inc_last=body_atom[int(inc[-1])], inc_prev=body_atom[int(inc[-2])],
-        tr_first=body_atom[int(tr[0])], tr_next=body_atom[int(tr[1])],
-        grain_atoms=[body_atom[int(g)] for g in model.ids_grains],
-        striker_atoms=[body_atom[int(b)] for b in model.ids_striker],
-        incident_atoms=[a_[0] for a_ in atoms if a_[7] in set(int(v) for v in inc)],
-        transmitted_atoms=[a_[0] for a_ in atoms if a_[7] in set(int(v) for v in tr)],
+    gauge = {(int(gi1), int(gi2)): 1, (int(gt1), int(gt2)): 2}
+    bm = model.bm
+    nbond = 0
+    for n_, ((i, j), kd, kn, ks) in enumerate(zip(model.inter_pairs, model.inter_kind, model.inter_kn,
+                                                  model.inter_ks)):
+        i, j = int(i), int(j)
+        if kd == M.LINK:
+            g = SPHERE_SPHERE
+            if j in faces:           # YADE's dispatcher puts the Box first (goReverse: swapOrder)
+                i, j, g = j, i, BOX_SPHERE
+            elif i in faces:
+                g = BOX_SPHERE
+            inter.append((i + 1, j + 1, g, cls_of_part[int(model.kind[i])], -1, float(kn), 0.0, 0.0, BIG,
+                          0.0, 0.0, gauge.get((min(i, j), max(i, j)), 0)))
+        elif kd in (M.BOND_AB, M.BOND_BD):
+            St = float(model.inter_St[n_])
+            inter.append((i + 1, j + 1, SPHERE_SPHERE, C_SPECIMEN, nbond, float(kn),
+                          0.0 if drop_bond_shear else float(ks), float(p.mu_grain), BIG, St, bm * St, 0))
+            nbond += 1
+    # new contacts: the materials of yade_adapter.Scene (young chosen so that kn = E R)
+    E_g = model.kn_ab / Rg
+    kn_gg, ks_gg = ip2_kn_ks(E_g, Rg, p.ks_kn, E_g, Rg, p.ks_kn)
+    kn_gf, ks_gf = kn_gg, ks_gg               # Ig2_Box_Sphere: radius1 = radius2 = the sphere's
+    tan_gg, tan_gf = math.tan(math.atan(p.mu_grain)), math.tan(math.atan(p.mu))
+    E_b = k / (a / 2)
+    kn_bb, ks_bb = ip2_kn_ks(E_b, a / 2, 0.0, E_b, a / 2, 0.0)
+    inc, tr, stk = model.ids_incident, model.ids_transmitted, model.ids_striker
+    bar_pairs = [(int(stk[-1]) + 1, int(inc[0]) + 1, kn_bb, ks_bb, 0.0)] if len(stk) else []
+    if not lattice:
+        bar_pairs.append((int(inc[-1]) + 1, int(tr[0]) + 1, kn_bb, ks_bb, 0.0))
+    grains = [int(g) + 1 for g in model.ids_grains]
+    xs = [float(x) for x in model.pos[:, 0]]
+    radii = [float(r) for r in model.radius]
+    rmax = max(radii[g - 1] for g in grains) if grains else a / 2
+    return dict(
+        natoms=nb, role=role, mass=[float(v) for v in model.mass], radius=radii,
+        inertia=[float(v) for v in model.inertia], grains=grains, interactions=inter, bar_pairs=bar_pairs,
+        kn_gg=kn_gg, ks_gg=ks_gg, tan_gg=tan_gg, kn_gf=kn_gf, ks_gf=ks_gf, tan_gf=tan_gf, bm=bm,
+        a=a, k=k, EF=p.bar_EF, lattice=lattice, face_half_x=a / 2, face_H=float(model.face_half_height),
+        face_inc=int(inc[-1]) + 1 if lattice else 0, face_tr=int(tr[0]) + 1 if lattice else 0,
+        inc_last=int(inc[-1]) + 1, tr_first=int(tr[0]) + 1,
+        gauge_inc=(int(gi1) + 1, int(gi2) + 1), gauge_tr=(int(gt1) + 1, int(gt2) + 1),
+        cell=2 * rmax, n_bonds=nbond,
+        xlo=min(xs) - 0.1, xhi=max(xs) + 0.1, ylo=-0.1, yhi=0.1, zlo=-0.01, zhi=0.01,
+        skin=min(0.2 * model.D, 0.5e-3) if grains else 0.1 * a,
     )
-    return L
 
 
 def data_text(model, L):
     out = ["LIGGGHTS data file: SHPB model generated by liggghts_inputs/generate.py", "",
-           f"{L['natoms']} atoms", f"{L['nbonds']} bonds", f"{L['ntypes']} atom types", f"{L['nbondtypes']} bond types", "",
+           f"{L['natoms']} atoms", "2 atom types", "",
            f"{_r(L['xlo'])} {_r(L['xhi'])} xlo xhi", f"{_r(L['ylo'])} {_r(L['yhi'])} ylo yhi",
            f"{_r(L['zlo'])} {_r(L['zhi'])} zlo zhi", "", "Atoms", ""]
-    for aid, t, x, y, d, m, mol, _ in L["atoms"]:
-        rho = m / (4.0 / 3.0 * math.pi * (d / 2) ** 3)
-        out.append(f"{aid} {t} {_r(x)} {_r(y)} 0.0 {_r(d)} {_r(rho)} {mol}")
+    for b in range(L["natoms"]):
+        t = T_GRAIN if L["role"][b] == M.GRAIN else T_BAR
+        x, y = model.pos[b]
+        d = 2 * L["radius"][b]
+        out.append(f"{b + 1} {t} {_r(d)} 1000.0 {_r(x)} {_r(y)} 0.0")
     out += ["", "Velocities", ""]
-    vel = {L["body_atom"][int(b)]: model.velocity[b] for b in range(len(model.kind))}
-    for aid, *_ in L["atoms"]:
-        v = vel.get(aid, (0.0, 0.0))
-        out.append(f"{aid} {_r(v[0])} {_r(v[1])} 0.0 0.0 0.0 0.0")
-    out += ["", "Bonds", ""]
-    for bid, t, i, j, *_ in L["bonds"]:
-        out.append(f"{bid} {t} {i} {j}")
+    for b in range(L["natoms"]):
+        v = model.velocity[b]
+        out.append(f"{b + 1} {_r(v[0])} {_r(v[1])} 0.0 0.0 0.0 0.0")
     return "\n".join(out) + "\n"
 
 
 def setup_text(model, L, dt):
     p = model.params
-    n = L["ntypes"]
-
-    def mat(name, m):
-        return f"fix m_{name} all property/global {name} peratomtypepair {n} " + " ".join(_r(v) for row in m for v in row)
-    fa = L["face_atoms"]
+    rc = max(L["cell"], 2 * L["a"]) + 2 * L["skin"]
     lines = [
         "# SHPB model (Supel & Zawada), generated by liggghts_inputs/generate.py from shpbkit.model",
         f"# params: {p.to_json()}",
         "units si", "dimension 2", "boundary f f p", "newton off",
-        "atom_style hybrid granular molecular", "atom_modify map array",
-        "communicate single vel yes cutoff " + _r(L["cut"] + 2 * L["skin"]),
-        "bond_style harmonic",
+        "atom_style sphere", "atom_modify map array sort 0 0.0",
+        "communicate single vel yes cutoff " + _r(rc),
         "read_data shpb.data",
-    ]
-    for t in sorted(L["coeffs"]):
-        K, r0 = L["coeffs"][t]
-        lines.append(f"bond_coeff {t} {_r(K)} {_r(r0)}")
-    lines += [
-        f"group striker type {T_STRIKER}", f"group incbar type {T_INC}", f"group trbar type {T_TR}",
-        "group grains type " + " ".join(str(t) for t in L["grain_types"]) if L["grain_types"] else f"group grains type {FIRST_GRAIN_TYPE}",
-        "group faceinc id " + " ".join(str(i) for i in fa["incident"]) if fa["incident"] else f"group faceinc type {T_FACE_INC}",
-        "group facetr id " + " ".join(str(i) for i in fa["transmitted"]) if fa["transmitted"] else f"group facetr type {T_FACE_TR}",
-        f"group bars type {T_STRIKER} {T_INC} {T_TR} {T_FACE_INC} {T_FACE_TR}",
-        f"neighbor {_r(L['skin'])} {L['neigh_style']}", "neigh_modify delay 0 every 1 check yes",
-        exclusions_text(L, range(len(L["bond_exclusions"]))),
-        mat("kn", L["kn"]), mat("kt", L["kt"]),
-        mat("gamman", np.zeros((n, n))), mat("gammat", np.zeros((n, n))),
-        mat("coefficientFriction", L["friction"]),
-        "pair_style gran model hooke/stiffness tangential history",
-        "pair_coeff * *",
+        f"group bars type {T_BAR}", f"group grains type {T_GRAIN}",
+        f"neighbor {_r(L['skin'])} nsq", "neigh_modify delay 0 every 1 check yes",
         f"timestep {_r(dt)}",
+        # the model's forces first (post_force), then the constraints that zero components
+        "fix shpb all shpb/model",
         "fix f_bars bars nve",
-        "fix f_grains grains nve/sphere",
     ]
-    if fa["incident"]:
-        lines.append("fix f_rigid_inc faceinc aveforce 0.0 NULL NULL")
-        lines.append("fix f_rigid_tr facetr aveforce 0.0 NULL NULL")
-    lines += [
-        "fix f_1d bars setforce NULL 0.0 0.0",
-        "fix f_2d all enforce2d",
-        "thermo_style custom step atoms", "thermo 0",
-    ]
+    if L["grains"]:
+        lines.append("fix f_grains grains nve/sphere")
+    lines += ["fix f_1d bars setforce NULL 0.0 0.0", "fix f_2d all enforce2d",
+              "thermo_style custom step atoms", "thermo 0"]
     return "\n".join(lines) + "\n"
 
 
-def exclusions_text(L, intact):
-    """neigh_modify lines: no contact inside a bar (molecules), none between the grains of every
-    intact specimen bond (their type pair)."""
-    out = ["neigh_modify exclude molecule bars"]
-    if L["lattice"]:  # the face spheres reach far behind their faces: only grains may touch them
-        for t1, t2 in ((T_STRIKER, T_FACE_INC), (T_STRIKER, T_FACE_TR), (T_INC, T_FACE_TR), (T_TR, T_FACE_INC),
-                       (T_FACE_INC, T_FACE_TR)):
-            out.append(f"neigh_modify exclude type {t1} {t2}")
-    for kb in intact:
-        t1, t2 = L["bond_exclusions"][kb]
-        out.append(f"neigh_modify exclude type {t1} {t2}")
-    return "\n".join(out)
-
-
-def plain_run_text(model, L, nsteps):
-    """Per-step output of the gauge signals (tension-positive strains, P1/P2 compression
-    positive, face x) to gauges.txt, then the run."""
-    k, EF, a, R_f = L["k"], L["EF"], L["a"], L["R_f"]
-    gi, gt = L["gauge_inc"], L["gauge_tr"]
-    lines = ["include in.setup",
-             f"variable t equal step*dt",
-             f"variable eps_i equal {_r(k / EF)}*(x[{gi[1]}]-x[{gi[0]}]-{_r(a)})",
-             f"variable eps_t equal {_r(k / EF)}*(x[{gt[1]}]-x[{gt[0]}]-{_r(a)})"]
-    if L["lattice"]:
-        ci, pi_ = L["inc_last"], L["inc_prev"]
-        ct, nt = L["tr_first"], L["tr_next"]
-        lines += ["compute c_finc faceinc reduce sum fx", "compute c_ftr facetr reduce sum fx",
-                  f"variable P1 equal -(c_c_finc+{_r(k)}*(x[{ci}]-x[{pi_}]-{_r(a)}))",
-                  f"variable P2 equal c_c_ftr-{_r(k)}*(x[{nt}]-x[{ct}]-{_r(a)})",
-                  f"variable x1 equal x[{ci}]+{_r(a / 2)}", f"variable x2 equal x[{ct}]-{_r(a / 2)}"]
-    else:
-        i, j = L["inc_last"], L["tr_first"]
-        lines += [f"variable gap equal x[{j}]-x[{i}]-{_r(a)}",
-                  f"variable P1 equal -{_r(k)}*(v_gap<0)*v_gap", "variable P2 equal v_P1",
-                  f"variable x1 equal x[{i}]+{_r(a / 2)}", f"variable x2 equal x[{j}]-{_r(a / 2)}"]
-    lines += ['fix f_out all print 1 "${t} ${eps_i} ${eps_t} ${P1} ${P2} ${x1} ${x2}" '
-              'file gauges.txt screen no title "# t eps_i eps_t P1 P2 x1 x2"',
-              f"run {nsteps}"]
-    return "\n".join(lines) + "\n"
-
-
-def write_case(model, folder, dt=None, face_radius=FACE_RADIUS):
-    """Write shpb.data, in.setup, in.shpb and layout.json for ``model`` (a shpbkit.model.Model, or
+def write_case(model, folder, dt=None, drop_bond_shear=False):
+    """Write shpb.data, in.setup and layout.json for ``model`` (a shpbkit.model.Model, or
     parameters to build one from); return (model, layout, dt, n_steps)."""
     if not isinstance(model, M.Model):
         model = M.build_model(model)
     p = model.params
     dt = M.time_step(model) if dt is None else dt
     nsteps = int(math.ceil(p.duration / dt))
-    L = layout(model, face_radius)
+    L = layout(model, drop_bond_shear)
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, "shpb.data"), "w") as f:
         f.write(data_text(model, L))
     with open(os.path.join(folder, "in.setup"), "w") as f:
         f.write(setup_text(model, L, dt))
-    with open(os.path.join(folder, "in.shpb"), "w") as f:
-        f.write(plain_run_text(model, L, nsteps))
-    meta = {k: v for k, v in L.items() if k not in ("atoms", "bonds")}
-    meta.update(dt=dt, nsteps=nsteps, critical_dt=M.critical_time_step(model), params=p.to_dict(),
-                face_radius=float(face_radius))
-    meta["coeffs"] = {str(t): v for t, v in L["coeffs"].items()}
+    meta = dict(L, dt=dt, nsteps=nsteps, params=p.to_dict())
     with open(os.path.join(folder, "layout.json"), "w") as f:
-        json.dump(meta, f, indent=1, default=float)
+        json.dump(meta, f, indent=0, default=float)
     return model, L, dt, nsteps
 
 
-def read_plain(folder):
-    """The signals a plain run wrote (gauges.txt) as a dict of arrays; row n is step n+1."""
-    d = np.loadtxt(os.path.join(folder, "gauges.txt"), comments="#", ndmin=2)
-    return dict(zip(("time", "eps_i", "eps_t", "P1", "P2", "x1", "x2"), d.T))
-
-
 def main(argv=None):
-    ap = argparse.ArgumentParser(description="write a LIGGGHTS data file and input script for one case")
+    ap = argparse.ArgumentParser(description="write the LIGGGHTS data file and setup script of one case")
     ap.add_argument("case", choices=sorted(CASES))
     ap.add_argument("folder")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--face-radius", type=float, default=FACE_RADIUS, metavar="R",
-                    help="radius [m] of the face sphere (the kit's engine option face_radius)")
     a = ap.parse_args(argv)
     p = case_params(a.case, a.set)
-    _, L, dt, n = write_case(p, a.folder, face_radius=a.face_radius)
-    print(f"wrote {a.folder}/in.shpb (+ in.setup, shpb.data, layout.json): {L['natoms']} atoms, "
-          f"{L['nbonds']} bonds, dt = {dt:.4g} s, {n} steps.  Run: cd {a.folder} && liggghts -in in.shpb")
+    _, L, dt, n = write_case(p, a.folder)
+    print(f"wrote {a.folder}/in.setup (+ shpb.data, layout.json): {L['natoms']} atoms, "
+          f"{len(L['interactions'])} interactions, dt = {dt:.4g} s, {n} steps (needs the kit's add-on: "
+          f"./shpb run --engine liggghts)")
     return 0
 
 

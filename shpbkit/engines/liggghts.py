@@ -1,8 +1,9 @@
-"""LIGGGHTS (cross-check): the adapter is liggghts_inputs/shpb_liggghts.py, a ctypes driver on
-libliggghts; serial by default, MPI with ``--engine-option mpi_ranks=N``."""
+"""LIGGGHTS: the adapter is liggghts_inputs/shpb_liggghts.py, a ctypes driver on libliggghts with the
+kit's C++ add-on (liggghts_inputs/addon/shpb_addon.cpp: YADE's CohFrict bonds and contacts, the
+kit's criterion and the recording, compiled on this machine by liggghts_inputs/addon.py)."""
 from __future__ import annotations
 
-from .base import MPI, Engine, EngineOptions, DEFAULT_OPTIONS
+from .base import BOND_SHEAR, Engine, EngineOptions, DEFAULT_OPTIONS
 
 # Serial: loading libmpi starts OpenMPI's singleton mode, which spawns `orted` (listening on
 # 0.0.0.0, [::]) and opens a TCP transport (0.0.0.0:1024).  No orted, no TCP transport: nothing
@@ -12,18 +13,19 @@ SERIAL_MPI_ENV = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_btl": "self,
 
 class LiggghtsEngine(Engine):
     name = "liggghts"
-    description = ("LIGGGHTS-PUBLIC (ctypes driver): harmonic bonds without shear spring + the kit's "
-                   "criterion (tau = 0); no damping; MPI")
+    description = ("LIGGGHTS-PUBLIC + the kit's C++ add-on: YADE's CohFrict bonds (normal + shear springs) and "
+                   "frictional contacts, flat bar faces, the kit's criterion; no damping; serial")
     adapter = "liggghts_inputs.shpb_liggghts"
-    capabilities = frozenset({MPI})
-    option_names = ("face_radius", "mpi_ranks", "drop_bond_shear")
+    capabilities = frozenset({BOND_SHEAR})
+    # drop_bond_shear stays as an explicit choice of another model (bonds without shear springs)
+    option_names = ("drop_bond_shear",)
 
     def check(self, params, options: EngineOptions = DEFAULT_OPTIONS) -> None:
-        if params.specimen == "packing":   # its face spheres and neighbour lists are set up for the lattice
+        if params.specimen == "packing":   # the add-on's scene is set up for the lattice (and 'none')
             from ..errors import ParameterError
             raise ParameterError("specimen", params.specimen, "'lattice' or 'none' on engine liggghts "
                                  "(a random packing runs on yade)")
         super().check(params, options)
 
     def environment(self, options: EngineOptions = DEFAULT_OPTIONS):
-        return dict(SERIAL_MPI_ENV) if options.mpi_ranks == 1 else {}
+        return dict(SERIAL_MPI_ENV)
