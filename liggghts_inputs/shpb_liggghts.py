@@ -315,3 +315,23 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+
+def run_model(model, out, options=None, description="", emit=_print):
+    """Run an already built ``model`` (tests, studies) and write ``out``: the steps of run_job
+    without parsing and checking."""
+    from shpbkit import model as M
+    from shpbkit.engines.base import DEFAULT_OPTIONS
+    from shpbkit.recording import Recording
+    from shpbkit.results import write_run
+    t_wall = time.time()
+    options = DEFAULT_OPTIONS if options is None else options
+    dt = M.time_step(model)
+    rec = Recording(model, dt)
+    attrs = simulate(model, rec, options, lambda line: None)
+    rec.finish()
+    run_attrs = dict(dt=dt, critical_dt=M.critical_time_step(model), n_steps=rec.n_steps,
+                     snapshot_every=rec.every, wall_time_s=time.time() - t_wall)
+    run_attrs.update(attrs)
+    write_run(model, out, rec, run_attrs, "liggghts", engine_version(), description, options={}, command="")
+    return out

@@ -202,9 +202,11 @@ class FixShpbModel : public Fix {
     c.normal = n;
     V3 rv;
     if (avoidRatcheting) {
-      V3 c1x = (rad[c.t1 - 1] - 0.5 * c.pen) * c.normal;
-      V3 c2x = -(rad[c.t2 - 1] - 0.5 * c.pen) * c.normal;
-      rv = (Vel(i2) + cross(w2, c2x)) - (Vel(i1) + cross(w1, c1x));
+      // ScGeom::getIncidentVel with avoidGranularRatcheting: constant branches r n, and the
+      // translational part scaled by alpha = (r1 + r2)/(r1 + r2 - pen) (a bond across a gap)
+      double r1 = rad[c.t1 - 1], r2 = rad[c.t2 - 1];
+      double alpha = (r1 + r2) / (r1 + r2 - c.pen);
+      rv = (Vel(i2) - Vel(i1)) * alpha + cross(w2, -r2 * c.normal) - cross(w1, r1 * c.normal);
     } else {
       V3 c1x = c.cp - X(i1);
       V3 c2x = c.cp - X(i2);
@@ -216,8 +218,7 @@ class FixShpbModel : public Fix {
     if (c.hasGeom) {
       V3& s = c.shear;
       s = s - cross(s, orth);
-      s = s - cross(s, twist);
-      s = s - dot(c.normal, s) * c.normal;
+      s = s - cross(s, twist);          // (YADE does not project it back onto the tangent plane)
     }
     c.hasGeom = true;
     return dus;
@@ -390,6 +391,22 @@ class FixShpbModel : public Fix {
       if (N >= St[b] || tau2 >= env[b] * (St[b] - N)) failBond(int(b), t, N, tau2);
     }
     record(step, f, tq);
+    if (step == 0) start_leapfrog(f, tq);
+  }
+
+  // YADE's leapfrog takes the initial velocities as v(-1/2); LIGGGHTS's velocity Verlet as v(0).
+  // After step 0's forces: v(0) = v(-1/2) + F(0) dt/(2m) (and the same for the grains' spin), so
+  // that LIGGGHTS's first half kick gives YADE's v(1/2) = v(-1/2) + F(0) dt/m.
+  void start_leapfrog(double** f, double** tq) {
+    for (int tag = 1; tag <= ntags; tag++) {
+      int i = loc(tag);
+      double m = mass[tag - 1];
+      atom->v[i][0] += f[i][0] * (dt / (2 * m));
+      if (role[tag - 1] == R_GRAIN) {
+        atom->v[i][1] += f[i][1] * (dt / (2 * m));
+        atom->omega[i][2] += tq[i][2] * (dt / (2 * inertia[tag - 1]));
+      }
+    }
   }
 
   // new contacts: pairs that have no interaction and touch (YADE: |d|^2 <= (r1+r2)^2; depth >= 0)
