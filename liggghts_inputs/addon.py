@@ -141,10 +141,20 @@ def build(verbose: bool = False) -> str:
 _LOADED = {}
 
 
+def _preload_liggghts():
+    """libmpi and libliggghts.so.3 with global symbols (the add-on links against both)."""
+    try:
+        ctypes.CDLL("libmpi.so.40", mode=ctypes.RTLD_GLOBAL)
+    except OSError:
+        pass
+    ctypes.CDLL(liggghts_lib(), mode=ctypes.RTLD_GLOBAL)
+
+
 def load():
     """ctypes handle of the add-on (RTLD_GLOBAL, in the process that has loaded libliggghts.so.3)."""
     path = build()
     if path not in _LOADED:
+        _preload_liggghts()
         try:
             L = ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
         except OSError as e:
@@ -167,6 +177,7 @@ def load():
         L.shpb_snapshot.argtypes = [vp, ip, P_d, P_d, P_d, ctypes.POINTER(ctypes.c_ubyte), P_d]
         L.shpb_ncontacts.argtypes = [vp]
         L.shpb_interaction_state.argtypes = [vp, ip, P_d]
+        L.shpb_criterion.argtypes = [ip, P_d, P_d, P_d, dp, P_i, P_i]
         L.shpb_addon_version.restype = ctypes.c_char_p
         _LOADED[path] = L
     return _LOADED[path]

@@ -1,8 +1,8 @@
-"""The LIGGGHTS path on its own: plain `liggghts -in` against the ctypes driver, MPI against
-serial, the result schema.  LIGGGHTS runs for real (a missing engine is a failure)."""
+"""The LIGGGHTS path on its own: the default model runs with no engine option, the result schema,
+chunked native runs equal to a step-by-step run, the scene's private working folder, no MPI.
+LIGGGHTS runs for real (a missing engine is a failure)."""
 import json
 import os
-import shutil
 import subprocess
 import sys
 
@@ -13,87 +13,89 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from shpbkit.engines import run_case  # noqa: E402
-from liggghts_inputs import generate as G  # noqa: E402
-from liggghts_inputs.shpb_liggghts import MPI_ENV  # noqa: E402
+from shpbkit.params import DEFAULTS  # noqa: E402
 from postprocess.schema import read_result, validate  # noqa: E402
 
 pytestmark = pytest.mark.engine
-SIGNALS = ("bars/incident_gauge_strain", "bars/transmitted_gauge_strain", "interface/P1", "interface/P2",
-           "bars/incident_face_x", "bars/transmitted_face_x")
-
-
-def _nrms(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.sqrt(np.mean((a - b) ** 2)) / np.max(np.abs(a)))
+SHORT = DEFAULTS
 
 
 @pytest.fixture(scope="module")
-def serial(tmp_path_factory):
-    assert shutil.which("liggghts"), "liggghts is missing: run tools/install-deps.sh"
+def default_run(tmp_path_factory):
+    """./shpb run --engine liggghts with the default model, no parameter and no engine option: exit 0."""
     d = tmp_path_factory.mktemp("lig")
-    out = str(d / "serial.h5")
-    run_case(G.case_params("xc_elastic"), out, engine="liggghts")
+    out = str(d / "default.h5")
+    r = subprocess.run([os.path.join(ROOT, "shpb"), "run", "--quiet", "--engine", "liggghts",
+                        "--out", out], capture_output=True, text=True,
+                       cwd=str(d), timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
     return out
 
 
-def test_schema_and_engine(serial):
-    validate(serial)
-    r = read_result(serial)
+def test_schema_and_engine(default_run):
+    validate(default_run)
+    r = read_result(default_run)
     assert r["attrs"]["engine"] == "liggghts"
-    assert r["attrs"]["engine_version"].startswith("LIGGGHTS")
+    assert r["attrs"]["engine_version"].startswith("LIGGGHTS") and "add-on" in r["attrs"]["engine_version"]
+    assert json.loads(r["attrs"]["engine_options"]) == {"drop_bond_shear": False}
     assert r["run"]["mpi_processes"] == 1
-    assert len(r["failures/time"]) == 0
-    assert r["run"]["max_unbonded_grain_overlap"] == 0.0
+    assert r["run"]["grain_inertia_factor"] == 0.5
+    assert r["run"]["bond_shear_stiffness_used"] > 0          # the model's bonds: normal + shear springs
+    assert len(r["failures/time"]) > 0                         # the criterion ran in the add-on
+    assert set(np.unique(r["failures/mode"])) <= {0, 1}
+    assert np.asarray(r["energy/friction_work"])[-1] > 0      # friction on, booked
+    # no working folder beside the result (a private temporary one, removed)
+    assert not [f for f in os.listdir(os.path.dirname(default_run)) if f.endswith(".liggghts")]
 
 
-def test_summary_and_report_cli(serial, tmp_path):
-    for cmd in (["summary", serial], ["report", serial, "--out", str(tmp_path / "rep")]):
-        p = subprocess.run([os.path.join(ROOT, "shpb")] + cmd, capture_output=True, text=True,
-                           cwd=ROOT)
+def test_summary_and_report_cli(default_run, tmp_path):
+    for cmd in (["summary", default_run], ["report", default_run, "--out", str(tmp_path / "rep")]):
+        p = subprocess.run([os.path.join(ROOT, "shpb")] + cmd, capture_output=True, text=True, cwd=ROOT)
         assert p.returncode == 0, p.stderr[-2000:]
 
 
-def test_plain_liggghts_equals_driver(serial, tmp_path):
-    """`liggghts -in in.shpb` (no Python) gives the driver's signals: row n of gauges.txt is step n+1.
-    Every signal within 1e-9 (normalised RMS): the two runs differ only by round-off."""
-    folder = str(tmp_path / "plain")
-    G.write_case(G.case_params("xc_elastic"), folder)
-    p = subprocess.run(["liggghts", "-in", "in.shpb", "-log", "log.liggghts", "-screen", "none"], cwd=folder,
-                       capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, open(os.path.join(folder, "log.liggghts")).read()[-2000:]
-    plain = G.read_plain(folder)
-    r = read_result(serial)
-    n = len(r["time"]) - 1
-    for key, col in zip(SIGNALS, ("eps_i", "eps_t", "P1", "P2", "x1", "x2")):
-        tol = 1e-9
-        assert _nrms(r[key][1:], plain[col][:n]) <= tol, (key, _nrms(r[key][1:], plain[col][:n]))
+def test_reproducible_bit_for_bit(default_run, tmp_path):
+    """The same inputs, the same numbers (every dataset), also with another working folder."""
+    out = str(tmp_path / "again.h5")
+    run_case(SHORT, out, engine="liggghts")
+    a, b = read_result(default_run), read_result(out)
+    for k in ("time", "bars/incident_gauge_strain", "bars/transmitted_gauge_strain", "interface/P1", "interface/P2",
+              "snapshots/grain_position", "snapshots/bond_intact", "energy/total", "failures/time", "failures/N"):
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
 
 
-def test_mpi_two_processes_equal_serial(serial, tmp_path):
-    """mpirun --allow-run-as-root -np 2: the serial results within 1e-9 (normalised RMS) for every
-    signal (gauges, P1, P2, face positions) and the grain positions (measured: P1 3e-10).  The
-    launcher runs in a private network namespace: no listening socket is visible from here."""
-    from sockets import listeners_while_running
-    from shpbkit.engines import changed
-    assert shutil.which("mpirun"), "mpirun is missing: run tools/install-deps.sh"
-    out = str(tmp_path / "np2.h5")
-    sets = sum((["--set", f"{k}={v}"] for k, v in changed(G.case_params("xc_elastic")).items()), [])
-    seen, rc = listeners_while_running([os.path.join(ROOT, "shpb"), "run", "--quiet", "--engine", "liggghts",
-                                        "--engine-option", "mpi_ranks=2", *sets, "--out", out])
-    assert rc == 0
-    assert seen == set()
-    a, b = read_result(serial), read_result(out)
-    assert b["run"]["mpi_processes"] == 2
-    assert json.loads(b["attrs"]["engine_options"])["mpi_ranks"] == 2     # stored with the result
-    for key in SIGNALS:
-        tol = 1e-9
-        assert _nrms(a[key], b[key]) <= tol, (key, _nrms(a[key], b[key]))
-    assert _nrms(a["snapshots/grain_position"].ravel(), b["snapshots/grain_position"].ravel()) <= 1e-9
+def test_chunked_run_equals_steps(tmp_path):
+    """Native ``run N`` chunks (the driver's way) and runs of 7 steps give the same bits: a
+    fix re-set-up at the start of a chunk re-applies that step's forces and changes no state."""
+    env = dict(os.environ, OMPI_MCA_ess_singleton_isolated="1", OMPI_MCA_btl="self,vader")
+    code = r"""
+import sys, numpy as np
+sys.path.insert(0, %r)
+from shpbkit import model as M
+from shpbkit.params import DEFAULTS
+from liggghts_inputs.shpb_liggghts import Scene
+m = M.build_model(DEFAULTS.replace(sigma_r=2e6))
+dt = M.time_step(m)
+out = []
+for steps in ((1999,), tuple(range(0, 2000, 7)) + (1999,)):
+    sc = Scene(m, dt, 2000, 50)
+    for it in steps:
+        sc.step_to(it)
+    out.append((sc.signals(0, 2000), sc.failures(), sc.snapshot(39)[0]))
+    sc.close()
+(a, fa, pa), (b, fb, pb) = out
+assert len(fa) > 0, "no failure in the window"
+assert np.array_equal(a, b) and np.array_equal(fa, fb) and np.array_equal(pa, pb)
+print("OK")
+""" % ROOT
+    r = subprocess.run(["/usr/bin/python3", "-c", code], capture_output=True, text=True, env=env, timeout=900)
+    assert r.returncode == 0 and "OK" in r.stdout, r.stderr[-3000:]
 
 
-def test_socket_detector_sees_plain_mpirun(tmp_path):
-    """Control for the test above: plain mpirun does listen, and the detector sees it (both run in
-    a private network namespace of their own, so the control opens nothing reachable)."""
-    from sockets import control
-    seen, rc = control(["mpirun", "--allow-run-as-root", "-np", "2", "sleep", "2"], env=dict(os.environ, **MPI_ENV))
-    assert rc == 0 and seen >= 1
+def test_mpi_is_refused_with_one_line():
+    from shpbkit.engines import get_engine
+    from shpbkit.engines.base import EngineOptions
+    from shpbkit.errors import OptionError
+    with pytest.raises(OptionError) as e:
+        get_engine("liggghts").check(DEFAULTS, EngineOptions(mpi_ranks=2))
+    assert "mpi_ranks" in str(e.value) and "\n" not in str(e.value)

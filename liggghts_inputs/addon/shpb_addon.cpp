@@ -102,6 +102,16 @@ struct Inter {
   bool real = true;
 };
 
+// The kit's parabolic criterion (shpbkit/criterion.py, one formula): fails if N >= S_t or
+// tau^2 >= env (S_t - N), env = (m - 1) S_t; mode 0 tensile if N > 0 and N/S_t >= tau/tau_0
+// (tau_0 = sqrt(m - 1) S_t), else 1 shear.  N tension positive [N], tau2 = tau^2 [N^2].
+inline bool violated(double N, double tau2, double St, double env) {
+  return (N >= St) || (tau2 >= env * (St - N));
+}
+inline int failure_mode(double N, double tau, double St, double bm) {
+  return (N > 0 && N / St >= tau / (std::sqrt(bm) * St)) ? 0 : 1;
+}
+
 inline uint64_t key(int a, int b) {
   if (a > b) std::swap(a, b);
   return (uint64_t(uint32_t(a)) << 32) | uint32_t(b);
@@ -335,7 +345,7 @@ class FixShpbModel : public Fix {
     failureLoss += before - elastic(c);
     alive[b] = 0;
     double tau = std::sqrt(tau2);
-    int mode = (N > 0 && N / St[b] >= tau / (std::sqrt(bm) * St[b])) ? 0 : 1;
+    int mode = failure_mode(N, tau, St[b], bm);
     fails.push_back(t); fails.push_back(b); fails.push_back(mode); fails.push_back(N); fails.push_back(tau);
   }
 
@@ -388,7 +398,7 @@ class FixShpbModel : public Fix {
       if (!c.real) continue;
       double N = c.kn * (c.unp - c.pen);
       double tau2 = sqn(c.shear);
-      if (N >= St[b] || tau2 >= env[b] * (St[b] - N)) failBond(int(b), t, N, tau2);
+      if (violated(N, tau2, St[b], env[b])) failBond(int(b), t, N, tau2);
     }
     record(step, f, tq);
     if (step == 0) start_leapfrog(f, tq);
@@ -676,6 +686,14 @@ int shpb_snapshot(void* fp, int k, double* pos, double* vel, double* rot, unsign
   std::memcpy(rot, &F->snapRot[k * G], sizeof(double) * G);
   if (B) std::memcpy(intact, &F->snapIntact[k * B], B);
   std::memcpy(en, &F->snapEn[k * FixShpbModel::NEN], sizeof(double) * FixShpbModel::NEN);
+  return 0;
+}
+// the criterion as the fix applies it (tests: the grid against shpbkit/criterion.py)
+int shpb_criterion(int n, const double* N, const double* tau2, const double* St, double bm, int* fail, int* mode) {
+  for (int k = 0; k < n; k++) {
+    fail[k] = violated(N[k], tau2[k], St[k], bm * St[k]) ? 1 : 0;
+    mode[k] = failure_mode(N[k], std::sqrt(tau2[k]), St[k], bm);
+  }
   return 0;
 }
 int shpb_ncontacts(void* fp) { return int(fixp(fp)->C.size()); }
