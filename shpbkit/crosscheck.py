@@ -1,25 +1,25 @@
 """``./shpb crosscheck``: the same cases on YADE and on LIGGGHTS, compared.
 
-Per case: both engines run through :func:`shpbkit.engines.run_case` (the port-free way), both
-files are analysed by :func:`postprocess.analysis.analyze` / :func:`postprocess.summary.summarize`,
-and the report gives
+Both engines now solve the kit's model: LIGGGHTS through the kit's C++ add-on (YADE's CohFrict
+bonds with shear springs, the frictional grain-grain and flat-face contacts, the kit's criterion).
+By default the command compares
 
-  * the normalised RMS difference of the gauge signals over the pulse windows (incident gauge:
-    incident + reflected windows; transmitted gauge: transmitted window), normalised by the peak
-    magnitude of the YADE signal in those windows;
-  * the same for P1 and P2 (the recorded face contact forces) over the analysis interval (the
-    time the faces see counted waves only), normalised by the peak YADE P1 there;
-  * the relative differences of E_kr, eta, peak stress sigma_max, P1_max, P2_max and of the
-    failure count (tensile + shear), LIGGGHTS against YADE;
-  * overlay plots (PNG) of the gauge signals and of P1, P2, and per-case JSON; a markdown
-    report ``crosscheck.md`` and ``crosscheck.json`` in --out.
+  * pairwise cases (one run per engine): the bar alone and the bars together ("bar", "bars"), the
+    elastic specimen with every model default ("elastic": sigma_r = 1e9, nothing breaks) and the
+    central-spring variants ("xc_elastic", "xc_fracture": no bond shear, no friction) as exact checks;
+    the report gives the normalised RMS difference of the gauge signals over the pulse windows
+    (normalised by the peak YADE magnitude there), the same for P1 and P2 over the analysis interval,
+    the relative differences of E_kr, eta, sigma_max, P1_max, P2_max and of the failure count, overlay
+    plots (PNG) and per-case JSON;
+  * ensembles (fracture is chaotic: round-off separates the two engines' runs, so they are compared by
+    their statistics): the base case, sigma_r = 2 MPa and v0 = 10 m/s, each with ``--seeds`` strength
+    seeds (default 8) on both engines; per engine the mean and standard error of E_kr, eta and the
+    broken fraction of bonds, and whether the means agree within 2 combined standard errors
+    (sqrt(SE_yade^2 + SE_liggghts^2)).
 
-The cases (parameters in shpbkit.cases.CASES) and which equations both engines solve in each:
-docs/crosscheck.md.  The engines come from the registry (shpbkit.engines): the reference
-``REFERENCE`` against ``OTHER``.  A case with bond shear springs (ks_kn > 0: base, elastic,
-fracture) runs on an engine without them with the engine option ``drop_bond_shear`` (stored in
-its result): those cases measure what that engine cannot express.  :func:`bench_engines` times both
-engines on the base case (for ``./shpb bench``).
+Cases (parameters in shpbkit.cases.CASES and :data:`ENSEMBLES`) and the equations both engines solve:
+docs/crosscheck.md.  A markdown report ``crosscheck.md`` and ``crosscheck.json`` go to --out.
+:func:`bench_engines` times both engines on the base case (for ``./shpb bench``).
 """
 from __future__ import annotations
 
@@ -38,9 +38,14 @@ from .engines.base import BOND_SHEAR
 
 REFERENCE, OTHER = "yade", "liggghts"   # registry names: the reference engine and the one checked against it
 
-DEFAULT_CASES = ("bar", "bars", "xc_elastic", "xc_fracture")
-# every case the report knows; the non-"xc_" lattice cases measure what LIGGGHTS cannot express
+DEFAULT_CASES = ("bar", "bars", "elastic", "xc_elastic", "xc_fracture")
+# every pairwise case the report knows
 ALL_CASES = ("bar", "bars", "xc_elastic", "xc_fracture", "xc_base", "elastic", "fracture", "base")
+# ensembles: (case, extra assignments); each runs with seeds 1..N on both engines
+ENSEMBLES = {"base": ("base", ()), "weak": ("fracture", ()), "fast": ("base", ("v0=10",))}
+DEFAULT_ENSEMBLES = ("base", "weak", "fast")
+DEFAULT_SEEDS = 8
+ENSEMBLE_SCALARS = ("E_kr", "eta", "broken_fraction")
 SCALARS = ("E_kr", "eta", "sigma_max", "P1_max", "P2_max")
 
 
@@ -53,8 +58,8 @@ def case_params(name: str, sets: Iterable[str] = ()):
 
 
 def options_for(engine: str, p):
-    """The engine options a cross-check run uses: the defaults, and drop_bond_shear where the
-    engine has no bond shear springs and the case has them."""
+    """The engine options a cross-check run uses: the defaults (drop_bond_shear only for an engine
+    that has no bond shear springs, which neither registered engine is now)."""
     eng = get_engine(engine)
     if BOND_SHEAR not in eng.capabilities and p.specimen == "lattice" and p.ks_kn != 0:
         return DEFAULT_OPTIONS.replace(drop_bond_shear=True)
@@ -131,8 +136,7 @@ def compare_files(yade_path: str, liggghts_path: str) -> Dict:
     out["energy_drift"] = {"yade": sy.get("energy_drift"), "liggghts": sl.get("energy_drift")}
     out["wall"] = {e: {"n_steps": r["run"].get("n_steps"), "wall_time_s": r["run"].get("wall_time_s"),
                        "sim_wall_time_s": r["run"].get("sim_wall_time_s")} for e, r in (("yade", ry), ("liggghts", rl))}
-    out["liggghts_run"] = {k: rl["run"].get(k) for k in ("max_unbonded_grain_overlap", "contact_admission_delay_steps",
-                                                         "mpi_processes")}
+    out["liggghts_run"] = {k: rl["run"].get(k) for k in ("mpi_processes", "grain_inertia_factor")}
     out["_plot"] = {"t": t, "gi": (gi_y, gi_l), "gt": (gt_y, gt_l),
                     "P1": (ay["direct"]["P1"], on_yade_time(al, "P1")) if ay["direct"] is not None else None,
                     "P2": (ay["direct"]["P2"], on_yade_time(al, "P2")) if ay["direct"] is not None else None,
@@ -158,8 +162,7 @@ def _compare_raw(ry, rl, yp, lp, why):
     out["failures"] = {"yade": 0, "liggghts": 0, "rel": 0.0}
     out["energy_drift"] = {"yade": None, "liggghts": None}
     out["wall"] = {}
-    out["liggghts_run"] = {k: rl["run"].get(k) for k in ("max_unbonded_grain_overlap", "contact_admission_delay_steps",
-                                                         "mpi_processes")}
+    out["liggghts_run"] = {k: rl["run"].get(k) for k in ("mpi_processes", "grain_inertia_factor")}
     out["_plot"] = {"t": t, "gi": sig["bars/incident_gauge_strain"], "gt": sig["bars/transmitted_gauge_strain"],
                     "P1": sig["interface/P1"], "P2": sig["interface/P2"], "windows": {}, "interval": (t[0], t[0])}
     return out
@@ -258,15 +261,101 @@ def markdown(report: Dict) -> str:
     lines.append("")
     for name, c in report["cases"].items():
         lines += [f"## {name}", "", f"![{name}]({c['plot']})", "",
-                  f"LIGGGHTS run: largest overlap of an unbonded grain pair "
-                  f"{_g(c['liggghts_run'].get('max_unbonded_grain_overlap'))} m, contact admission delay "
-                  f"{c['liggghts_run'].get('contact_admission_delay_steps')} steps; energy drift YADE "
-                  f"{_g(c['energy_drift']['yade'])}, LIGGGHTS {_g(c['energy_drift']['liggghts'])}.", ""]
+                  f"Energy drift YADE {_g(c['energy_drift']['yade'])}, LIGGGHTS "
+                  f"{_g(c['energy_drift']['liggghts'])}.", ""]
     return "\n".join(lines) + "\n"
 
 
 def _g(v):
     return "–" if v is None else f"{v:.4g}"
+
+
+# ---------------------------------------------------------------------------------------------------
+def run_summary(path: str) -> Dict:
+    """E_kr [J], eta [-] and the broken fraction of bonds [-] of one result file."""
+    from postprocess.analysis import analyze
+    from postprocess.schema import read_result
+    from postprocess.summary import summarize
+    r = read_result(path)
+    s_ = summarize(r, analyze(r))
+    bonds = s_.get("bonds") or 0
+    broken = (s_.get("broken_tensile") or 0) + (s_.get("broken_shear") or 0)
+    return {"E_kr": s_.get("E_kr"), "eta": s_.get("eta"),
+            "broken_fraction": broken / bonds if bonds else None, "broken": broken, "bonds": bonds}
+
+
+def ensemble_stats(rows: List[Dict]) -> Dict:
+    """Mean and standard error (std with ddof 1 over sqrt(n)) of each ensemble scalar."""
+    out = {}
+    for k in ENSEMBLE_SCALARS:
+        v = np.array([r[k] for r in rows if r.get(k) is not None], float)
+        out[k] = {"mean": float(v.mean()) if v.size else None,
+                  "se": float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else None, "n": int(v.size)}
+    return out
+
+
+def compare_ensembles(sy: Dict, sl: Dict) -> Dict:
+    """Per scalar: difference of the means, the combined standard error and whether they agree
+    within 2 combined standard errors."""
+    out = {}
+    for k in ENSEMBLE_SCALARS:
+        a, b = sy[k], sl[k]
+        if a["mean"] is None or b["mean"] is None or a["se"] is None or b["se"] is None:
+            out[k] = {"diff": None, "se": None, "within_2se": None}
+            continue
+        se = math.sqrt(a["se"] ** 2 + b["se"] ** 2)
+        d = b["mean"] - a["mean"]
+        out[k] = {"diff": d, "se": se, "z": d / se if se else (0.0 if d == 0 else math.inf),
+                  "within_2se": bool(abs(d) <= 2 * se)}
+    return out
+
+
+def run_ensemble(name: str, out_dir: str, seeds: int = DEFAULT_SEEDS, reuse: bool = False,
+                 sets: Iterable[str] = (), on_line=None) -> Dict:
+    case, extra = ENSEMBLES[name]
+    folder = os.path.join(out_dir, "ensemble_" + name)
+    os.makedirs(folder, exist_ok=True)
+    res = {"case": case, "sets": list(extra) + list(sets), "seeds": seeds, "runs": {}}
+    for eng in (REFERENCE, OTHER):
+        rows = []
+        for seed in range(1, seeds + 1):
+            p = case_params(case, list(extra) + list(sets) + [f"seed={seed}"])
+            f = os.path.join(folder, f"{eng}_seed{seed}.h5")
+            if not (reuse and os.path.exists(f)):
+                if on_line:
+                    on_line(f"running ensemble {name} seed {seed} on {eng}")
+                t0 = time.time()
+                run_case(p, f, engine=eng, description=f"{name}_seed{seed}", options=options_for(eng, p))
+                if on_line:
+                    on_line(f"  {time.time() - t0:.1f} s")
+            rows.append(dict(run_summary(f), seed=seed))
+        res["runs"][eng] = rows
+        res[eng] = ensemble_stats(rows)
+    res["compare"] = compare_ensembles(res[REFERENCE], res[OTHER])
+    res["params"] = {k: v for k, v in case_params(case, list(extra) + list(sets)).to_dict().items()
+                     if v != _defaults()[k]}
+    with open(os.path.join(folder, "ensemble.json"), "w") as fh:
+        json.dump(res, fh, indent=1, sort_keys=True)
+    return res
+
+
+def ensemble_markdown(ens: Dict) -> str:
+    if not ens:
+        return ""
+    lines = ["", "## Ensembles (means ± standard error over the seeds; agreement: |Δ| ≤ 2 combined SE)", "",
+             "| ensemble | changed parameters | seeds | E_kr YADE | E_kr LIGGGHTS | η YADE | η LIGGGHTS | "
+             "broken YADE | broken LIGGGHTS | within 2 SE (E_kr, η, broken) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def ms(d, scale=1.0, unit=""):
+        return "–" if d["mean"] is None else f"{d['mean'] * scale:.4g} ± {(d['se'] or 0) * scale:.2g}{unit}"
+    for name, e in ens.items():
+        par = ", ".join(f"{k}={v}" for k, v in e["params"].items()) or "defaults"
+        ok = ", ".join({True: "yes", False: "NO", None: "–"}[e["compare"][k]["within_2se"]] for k in ENSEMBLE_SCALARS)
+        lines.append(f"| {name} | {par} | {e['seeds']} | {ms(e['yade']['E_kr'], 1, ' J')} | "
+                     f"{ms(e['liggghts']['E_kr'], 1, ' J')} | {ms(e['yade']['eta'])} | {ms(e['liggghts']['eta'])} | "
+                     f"{ms(e['yade']['broken_fraction'])} | {ms(e['liggghts']['broken_fraction'])} | {ok} |")
+    return "\n".join(lines) + "\n"
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -308,32 +397,56 @@ def bench_engines(out_dir: Optional[str] = None, case: str = "base", sets: Itera
 
 # ---------------------------------------------------------------------------------------------------
 def cmd_crosscheck(args) -> int:
-    names = args.cases or list(DEFAULT_CASES)
+    names = args.cases if args.cases is not None else list(DEFAULT_CASES)
     if names == ["all"]:
         names = list(ALL_CASES)
+    ens = args.ensembles if args.ensembles is not None else list(DEFAULT_ENSEMBLES)
+    if ens == ["none"]:
+        ens = []
     known = cases()
     bad = [n for n in names if n not in known]
+    from .errors import KitError
     if bad:
-        from .errors import KitError
         raise KitError(f"unknown case(s) {', '.join(bad)}: expected some of {', '.join(known)} (or 'all')")
+    bad = [n for n in ens if n not in ENSEMBLES]
+    if bad:
+        raise KitError(f"unknown ensemble(s) {', '.join(bad)}: expected some of {', '.join(ENSEMBLES)} (or 'none')")
+    if not 2 <= args.seeds <= 1000:
+        raise KitError(f"--seeds = {args.seeds} is not allowed: expected an integer in [2, 1000]")
     if args.bench:
         bench_engines(out_dir=args.out)
         return 0
-    rep = run_crosscheck(names, args.out, reuse=args.reuse, sets=args.set or [],
-                         on_line=lambda s: sys.stderr.write(s + "\n"))
-    sys.stdout.write(markdown(rep).split("\n## ")[0])
+    say = lambda s_: sys.stderr.write(s_ + "\n")  # noqa: E731
+    rep = run_crosscheck(names, args.out, reuse=args.reuse, sets=args.set or [], on_line=say) if names else \
+        {"cases": {}, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    rep["ensembles"] = {n: run_ensemble(n, os.path.abspath(args.out), args.seeds, args.reuse, args.set or [], say)
+                        for n in ens}
+    with open(os.path.join(os.path.abspath(args.out), "crosscheck.json"), "w") as fh:
+        json.dump(rep, fh, indent=1, sort_keys=True)
+    md = markdown(rep) if names else "# YADE vs LIGGGHTS cross-check\n"
+    head, _, tail = md.partition("\n## ")
+    md = head + ensemble_markdown(rep["ensembles"]) + ("\n## " + tail if tail else "")
+    with open(os.path.join(os.path.abspath(args.out), "crosscheck.md"), "w") as fh:
+        fh.write(md)
+    sys.stdout.write(head + ensemble_markdown(rep["ensembles"]))
     sys.stderr.write(f"wrote {os.path.join(os.path.abspath(args.out), 'crosscheck.md')} (+ crosscheck.json, "
-                     f"<case>/overlay.png)\n")
+                     f"<case>/overlay.png, ensemble_<name>/)\n")
     return 0
 
 
 def register(sub):
     c = sub.add_parser("crosscheck", help="run the same cases on YADE and LIGGGHTS and compare them",
                        description="Run cases on both engines and report gauge, P1, P2 differences (normalised "
-                                   "RMS), E_kr, eta, peak stress and failure counts, with overlay plots. Cases: "
-                                   + ", ".join(ALL_CASES) + f" (default: {' '.join(DEFAULT_CASES)}; 'all'). "
-                                   "See docs/crosscheck.md.")
-    c.add_argument("--cases", nargs="+", metavar="CASE", help="case names (default: %(default)s)")
+                                   "RMS), E_kr, eta, peak stress and failure counts, with overlay plots; and "
+                                   "seeded ensembles compared by their means within 2 combined standard errors. "
+                                   "Cases: " + ", ".join(ALL_CASES) + f" (default: {' '.join(DEFAULT_CASES)}; 'all'). "
+                                   "Ensembles: " + ", ".join(f"{k} ({v[0]}{', ' + ', '.join(v[1]) if v[1] else ''})"
+                                                             for k, v in ENSEMBLES.items())
+                                   + " (default: all; 'none'). See docs/crosscheck.md.")
+    c.add_argument("--cases", nargs="+", metavar="CASE", help="pairwise case names (default: %(default)s)")
+    c.add_argument("--ensembles", nargs="+", metavar="NAME", help="ensembles to run (default: all; 'none')")
+    c.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, metavar="N",
+                   help="strength seeds per ensemble and engine (default: %(default)s)")
     c.add_argument("--out", required=True, metavar="DIR", help="folder for the results, plots and report")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="change a parameter in every case")
     c.add_argument("--reuse", action="store_true", help="reuse result files already in DIR")
