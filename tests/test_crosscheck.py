@@ -3,6 +3,11 @@
 Cases and the equations both engines solve in them: docs/crosscheck.md.  Tolerances are the
 kit's targets (docs/crosscheck.md); none is loosened here: a case that does not meet one fails.
 
+  * the model's defaults, elastic ("elastic": sigma_r = 1e9): gauge signals within 2e-3 nRMS;
+  * the model's defaults with fracture, as a seeded ensemble (``weak``: sigma_r = 2 MPa, 4 seeds
+    here, 8 in ./shpb crosscheck): the means of E_kr, eta and the broken fraction within 2
+    combined standard errors;
+
   * bar alone ("bar", specimen none, incident pulse only) and bars together ("bars"): gauge
     signals within 0.5 % normalised RMS;
   * elastic specimen ("xc_elastic": no fracture, sigma_r = 1e9 Pa, base stiffness, bonds without
@@ -19,7 +24,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from shpbkit.crosscheck import run_crosscheck  # noqa: E402
+from shpbkit.crosscheck import compare_ensembles, run_crosscheck, run_ensemble  # noqa: E402
 
 pytestmark = pytest.mark.engine
 
@@ -61,3 +66,27 @@ def test_fracture(xc, case):
     assert abs(c["E_kr"]["rel"]) <= 0.10, c["E_kr"]
     assert abs(c["eta"]["rel"]) <= 0.10, c["eta"]
     assert abs(c["failures"]["rel"]) <= 0.15, c["failures"]
+
+
+def test_elastic_defaults(xc):
+    c = xc("elastic")
+    assert c["failures"]["yade"] == 0 and c["failures"]["liggghts"] == 0
+    assert c["gauge_incident_nrms"] <= 2e-3 and c["gauge_transmitted_nrms"] <= 2e-3, c
+    assert c["P1_nrms"] <= 2e-3 and c["P2_nrms"] <= 2e-3, c
+
+
+def test_fracture_ensemble_statistics(tmp_path):
+    e = run_ensemble("weak", str(tmp_path), seeds=4)
+    for k in ("E_kr", "eta", "broken_fraction"):
+        assert e["compare"][k]["within_2se"], (k, e["yade"][k], e["liggghts"][k], e["compare"][k])
+    assert e["yade"]["broken_fraction"]["mean"] > 0.2       # it does fracture
+
+
+def test_ensemble_comparison_can_fail():
+    """Two ensembles whose means differ by 3 combined standard errors do not agree."""
+    a = {k: {"mean": 1.0, "se": 0.1, "n": 8} for k in ("E_kr", "eta", "broken_fraction")}
+    b = {k: {"mean": 1.0 + 3 * 0.1 * 2 ** 0.5, "se": 0.1, "n": 8} for k in a}
+    c = compare_ensembles(a, b)
+    assert not any(c[k]["within_2se"] for k in a)
+    c = compare_ensembles(a, {k: {"mean": 1.0 + 1.9 * 0.1 * 2 ** 0.5, "se": 0.1, "n": 8} for k in a})
+    assert all(c[k]["within_2se"] for k in a)

@@ -311,7 +311,7 @@ def test_a_task_carries_the_complete_parameters_and_engine_options(tmp_path):
     from shpbkit.executors import task_job
     from shpbkit.params import parse_assignments, parse_params
     table = short_table(tmp_path / "t.table", ROWS[:2])
-    options = parse_options(["face_radius=200", "drop_bond_shear=1"])
+    options = parse_options(["drop_bond_shear=1"])
     runs = SW.plan(table, str(tmp_path / "out"), "liggghts", base=parse_assignments(["mu=0.5"]), seeds=2,
                    options=options)
     assert len(runs) == 4

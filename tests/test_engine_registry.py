@@ -64,7 +64,8 @@ def test_unknown_engine_lists_the_known_ones():
 @pytest.mark.parametrize("args,words", [
     (["--engine", "liggghts", "--set", "alpha=10", "--set", "ks_kn=0"], ["'alpha'", "10.0", "damping"]),
     (["--engine", "liggghts", "--set", "beta=1e-7", "--set", "ks_kn=0"], ["'beta'", "damping"]),
-    (["--engine", "liggghts", "--set", "ks_kn=0.5"], ["'ks_kn'", "0.5", "drop_bond_shear"]),
+    (["--engine", "liggghts", "--engine-option", "mpi_ranks=2"], ["'mpi_ranks'", "liggghts"]),
+    (["--engine", "liggghts", "--engine-option", "face_radius=500"], ["'face_radius'", "liggghts"]),
     (["--set", "dt=1e-5"], ["'dt'", "1e-05", "critical time step"]),
     (["--engine-option", "mpi_ranks=0"], ["'mpi_ranks'", "[1, 64]"]),
     (["--engine-option", "mpi_ranks=2"], ["'mpi_ranks'", "yade"]),
@@ -98,38 +99,31 @@ def test_run_keys_include_non_default_engine_options():
     p = DEFAULTS.replace(ks_kn=0.0)
     base = run_key(p, "liggghts")
     assert run_key(p, "liggghts", E.DEFAULT_OPTIONS) == base        # default options: the key it always had
-    assert run_key(p, "liggghts", E.EngineOptions(face_radius=1000.0)) != base
-    assert run_key(p, "liggghts", E.EngineOptions(mpi_ranks=2)) != base
     assert run_key(p, "liggghts", E.EngineOptions(drop_bond_shear=True)) != base
     assert run_key(p, "yade") != base
 
 
 @pytest.mark.engine
 def test_engine_options_change_the_run_and_are_stored(tmp_path):
-    """face_radius changes the LIGGGHTS scene (the stored face_atom_radius and the face force);
-    the options and the dropped bond shear springs are stored; a sweep's resume check tells files
-    made with other options apart."""
+    """drop_bond_shear (an explicit choice of another model: bonds without shear springs) changes the
+    LIGGGHTS run and is stored; a sweep's resume check tells files made with other options apart."""
     from postprocess.schema import read_result
     from shpbkit.sweep import finished
-    a, b, c = (str(tmp_path / n) for n in ("a.h5", "b.h5", "c.h5"))
-    assert shpb("run", "--quiet", "--engine", "liggghts", *LIG_SHORT, "--out", a).returncode == 0
-    assert shpb("run", "--quiet", "--engine", "liggghts", *LIG_SHORT, "--engine-option", "face_radius=2000",
-                "--out", b).returncode == 0
-    r = shpb("run", "--quiet", "--engine", "liggghts", *LIG_SHORT[2:], "--engine-option", "drop_bond_shear=1",
+    a, c = (str(tmp_path / n) for n in ("a.h5", "c.h5"))
+    shorter = LIG_SHORT[2:]
+    assert shpb("run", "--quiet", "--engine", "liggghts", *shorter, "--out", a).returncode == 0
+    r = shpb("run", "--quiet", "--engine", "liggghts", *shorter, "--engine-option", "drop_bond_shear=1",
              "--out", c)
     assert r.returncode == 0, r.stderr
-    ra, rb, rc = read_result(a), read_result(b), read_result(c)
-    assert json.loads(ra["attrs"]["engine_options"]) == {"drop_bond_shear": False, "face_radius": 300.0,
-                                                        "mpi_ranks": 1}
-    assert json.loads(rb["attrs"]["engine_options"])["face_radius"] == 2000.0
-    assert ra["run"]["face_atom_radius"] == 300.0 and rb["run"]["face_atom_radius"] == 2000.0
-    assert not np.array_equal(ra["interface/P1"], rb["interface/P1"])
+    ra, rc = read_result(a), read_result(c)
+    assert json.loads(ra["attrs"]["engine_options"]) == {"drop_bond_shear": False}
     assert json.loads(rc["attrs"]["engine_options"])["drop_bond_shear"] is True
     assert rc["params"]["ks_kn"] == DEFAULTS.ks_kn and rc["run"]["bond_shear_stiffness_used"] == 0.0
+    assert ra["run"]["bond_shear_stiffness_used"] > 0
     p = parse_params(ra["params"])
     assert finished(a, p, "liggghts") is None
-    assert finished(a, p, "liggghts", options=E.EngineOptions(face_radius=2000.0)) is not None
-    assert finished(b, p, "liggghts", options=E.EngineOptions(face_radius=2000.0)) is None
+    assert finished(a, p, "liggghts", options=E.EngineOptions(drop_bond_shear=True)) is not None
+    assert finished(c, p, "liggghts", options=E.EngineOptions(drop_bond_shear=True)) is None
 
 
 @pytest.mark.engine
@@ -226,9 +220,9 @@ def test_liggghts_scene_takes_each_bonds_own_strength():
     St[bi] = St[bi] * np.linspace(0.5, 1.5, len(bi))
     m2 = dataclasses.replace(m, inter_St=St)
     L = G.layout(m2)
-    got = np.array([r[5] for r in L["specimen_bonds"]])
-    idx = np.array([r[6] for r in L["specimen_bonds"]])
-    assert np.array_equal(idx, bi) and np.array_equal(got, St[bi])
+    rows = [r for r in L["interactions"] if r[4] >= 0]        # (t1, t2, geom, cls, bond, kn, ks, tan, adh, St, ...)
+    got = np.array([r[9] for r in rows])
+    assert [r[4] for r in rows] == list(range(len(bi))) and np.array_equal(got, St[bi])
 
 
 def test_recording_step_and_snapshot_arithmetic():

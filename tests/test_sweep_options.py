@@ -22,12 +22,11 @@ def table(tmp_path):
 
 
 def test_options_are_checked_and_keyed(table, tmp_path):
-    with pytest.raises(SweepError, match="ks_kn.*drop_bond_shear"):
-        plan(table, str(tmp_path / "o"), engine="liggghts")
-    a = plan(table, str(tmp_path / "o"), engine="liggghts", options=parse_options(["drop_bond_shear=1"]))
-    b = plan(table, str(tmp_path / "o"), engine="liggghts",
-             options=parse_options(["drop_bond_shear=1", "face_radius=100"]))
+    a = plan(table, str(tmp_path / "o"), engine="liggghts")          # the model's defaults run on liggghts
+    b = plan(table, str(tmp_path / "o"), engine="liggghts", options=parse_options(["drop_bond_shear=1"]))
     assert a[0].key != b[0].key
+    with pytest.raises(SweepError, match="face_radius"):
+        plan(table, str(tmp_path / "o"), engine="liggghts", options=parse_options(["face_radius=100"]))
     with pytest.raises(SweepError, match="mpi_ranks"):
         plan(table, str(tmp_path / "o"), engine="yade", options=parse_options(["mpi_ranks=2"]))
 
@@ -37,7 +36,6 @@ def test_sweep_engine_option_reaches_the_result(table, tmp_path):
     out = tmp_path / "sw"
     cmd = [os.path.join(ROOT, "shpb"), "sweep", table, "--engine", "liggghts", "--out", str(out), "--quiet"]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2 and "drop_bond_shear" in r.stderr and not os.path.exists(out / "runs")
     r = subprocess.run(cmd + ["--engine-option", "drop_bond_shear=1"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     (f,) = glob.glob(str(out / "runs" / "*.h5"))
