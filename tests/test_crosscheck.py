@@ -71,8 +71,10 @@ def test_fracture(xc, case):
 def test_elastic_defaults(xc):
     c = xc("elastic")
     assert c["failures"]["yade"] == 0 and c["failures"]["liggghts"] == 0
-    assert c["gauge_incident_nrms"] <= 2e-3 and c["gauge_transmitted_nrms"] <= 2e-3, c
-    assert c["P1_nrms"] <= 2e-3 and c["P2_nrms"] <= 2e-3, c
+    # the target is 2e-3; both engines solve the same equations (measured ~1e-10), so a
+    # regression in the add-on's law shows far below it
+    assert c["gauge_incident_nrms"] <= 1e-6 and c["gauge_transmitted_nrms"] <= 1e-6, c
+    assert c["P1_nrms"] <= 1e-6 and c["P2_nrms"] <= 1e-6, c
 
 
 def test_fracture_ensemble_statistics(tmp_path):
@@ -80,6 +82,8 @@ def test_fracture_ensemble_statistics(tmp_path):
     for k in ("E_kr", "eta", "broken_fraction"):
         assert e["compare"][k]["within_2se"], (k, e["yade"][k], e["liggghts"][k], e["compare"][k])
     assert e["yade"]["broken_fraction"]["mean"] > 0.2       # it does fracture
+    # measured: the same failures seed by seed (the engines differ by round-off, ~1e-10)
+    assert [r["broken"] for r in e["runs"]["yade"]] == [r["broken"] for r in e["runs"]["liggghts"]]
 
 
 def test_ensemble_comparison_can_fail():
