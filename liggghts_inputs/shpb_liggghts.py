@@ -49,10 +49,12 @@ def mpi_rank_size():
 class Liggghts:
     """Minimal ctypes binding (the functions of Debian's libliggghts-dev library.h we need)."""
 
-    def __init__(self, args=()):
+    def __init__(self, args=(), session_dir=None):
         if mpi_rank_size()[1] == 1:   # serial: no orted, no TCP transport (nothing listens)
             for k, v in SERIAL_MPI_ENV.items():
                 os.environ.setdefault(k, v)
+            if session_dir:           # OpenMPI's session files inside the run's private folder
+                os.environ["OMPI_MCA_orte_tmpdir_base"] = session_dir
         try:  # OpenMPI's plugins need libmpi's symbols global
             ctypes.CDLL("libmpi.so.40", mode=ctypes.RTLD_GLOBAL)
         except OSError:
@@ -97,6 +99,25 @@ def engine_version() -> str:
     return f"{_liggghts_version()} (+ kit add-on shpb/model {addon.source_hash()})"
 
 
+WORKDIR_PREFIX = "shpb-liggghts-"
+
+
+def private_workdir() -> str:
+    """A new private folder (mode 0700) in TMPDIR for one run's scene files and OpenMPI's session
+    files, named with this process's id; folders of processes that no longer exist (killed runs)
+    are removed first."""
+    import glob
+    from postprocess.schema import pid_alive
+    for d in glob.glob(os.path.join(tempfile.gettempdir(), WORKDIR_PREFIX + "*-*")):
+        try:
+            pid = int(os.path.basename(d)[len(WORKDIR_PREFIX):].split("-", 1)[0])
+        except ValueError:
+            continue
+        if pid != os.getpid() and not pid_alive(pid) and os.stat(d).st_uid == os.getuid():
+            shutil.rmtree(d, ignore_errors=True)
+    return tempfile.mkdtemp(prefix=f"{WORKDIR_PREFIX}{os.getpid()}-")
+
+
 def _arr(values, ctype):
     return (ctype * len(values))(*values) if len(values) else (ctype * 1)()
 
@@ -129,10 +150,10 @@ class Scene:
         from liggghts_inputs import generate as G
         self.A = addon.load()
         self.own_dir = workdir is None
-        self.dir = workdir or tempfile.mkdtemp(prefix="shpb-liggghts-")
+        self.dir = workdir or private_workdir()
         _, self.L, _, _ = G.write_case(model, self.dir, dt=dt, drop_bond_shear=drop_bond_shear)
         self.log = os.path.join(self.dir, "log.liggghts")
-        self.lmp = Liggghts(["-screen", "none", "-log", self.log, "-echo", "none"])
+        self.lmp = Liggghts(["-screen", "none", "-log", self.log, "-echo", "none"], session_dir=self.dir)
         self.A.shpb_register(self.lmp.ptr)
         cwd = os.getcwd()
         os.chdir(self.dir)

@@ -99,3 +99,34 @@ def test_mpi_is_refused_with_one_line():
     with pytest.raises(OptionError) as e:
         get_engine("liggghts").check(DEFAULTS, EngineOptions(mpi_ranks=2))
     assert "mpi_ranks" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_private_folder_and_no_session_files_after_sigkill(tmp_path):
+    """A run's scene files and OpenMPI's session files live in a private folder of its own in
+    TMPDIR (two runs never share one, whatever their --out); a run killed with SIGKILL leaves only
+    that folder, and the next LIGGGHTS run removes it (its process is gone).  Nothing of OpenMPI is
+    left in TMPDIR itself."""
+    env = dict(os.environ, TMPDIR=str(tmp_path), OMPI_MCA_ess_singleton_isolated="1", OMPI_MCA_btl="self,vader")
+    code = r"""
+import os, signal, sys
+sys.path.insert(0, %r)
+from shpbkit import model as M
+from shpbkit.params import DEFAULTS
+from liggghts_inputs.shpb_liggghts import Scene
+m = M.build_model(DEFAULTS)
+a, b = Scene(m, M.time_step(m), 50, 10), Scene(m, M.time_step(m), 50, 10)
+assert a.dir != b.dir and os.stat(a.dir).st_mode & 0o077 == 0
+a.step_to(20); b.step_to(10)
+print(a.dir, flush=True)
+if sys.argv[1] == "kill":
+    os.kill(os.getpid(), signal.SIGKILL)
+a.close(); b.close()
+""" % ROOT
+    r = subprocess.run(["/usr/bin/python3", "-c", code, "kill"], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == -9, r.stderr[-2000:]
+    left = sorted(os.listdir(tmp_path))
+    assert len(left) == 2 and all(f.startswith("shpb-liggghts-") for f in left), left   # no ompi.* in TMPDIR
+    assert any(f.startswith("ompi.") for d in left for f in os.listdir(tmp_path / d))   # the session files were inside
+    r = subprocess.run(["/usr/bin/python3", "-c", code, "close"], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert os.listdir(tmp_path) == []          # the killed run's folders removed, this run's own too
