@@ -54,6 +54,7 @@
 #include <cstring>
 #include <cstdint>
 #include <map>
+#include <unordered_map>
 #include <string>
 #include <vector>
 #include <algorithm>
@@ -147,7 +148,7 @@ class FixShpbModel : public Fix {
   std::vector<double> St, env;         // per bond
   std::vector<int> bondInter;          // per bond: index into P
   std::vector<char> alive;             // per bond
-  std::map<uint64_t, int> hasInter;    // pair -> index in P of a persistent interaction still real
+  std::unordered_map<uint64_t, int> hasInter;  // pair -> index in P of a persistent interaction still real
   std::map<uint64_t, Inter> C;         // dynamic contacts (grain-grain, grain-face, bar-bar)
   std::vector<std::pair<int, int>> barPairs;  // candidate bar-bar contacts (striker/incident, ...)
   std::vector<std::array<double, 3>> barPairK;
@@ -443,11 +444,11 @@ class FixShpbModel : public Fix {
       int i1 = loc(ft);
       for (size_t g = 0; g < G; g++) {
         int gt = grainTags[g];
-        uint64_t kk = key(ft, gt);
-        if (C.count(kk) || hasInter.count(kk)) continue;
         V3 cb, cs; bool inside;
         double depth = boxDepth(i1, loc(gt), &cb, &cs, &inside);
         if (inside || depth < 0) continue;
+        uint64_t kk = key(ft, gt);
+        if (C.count(kk) || hasInter.count(kk)) continue;
         Inter c; c.t1 = ft; c.t2 = gt; c.geom = BOX_SPHERE; c.cls = C_CONTACTS;
         c.kn = knGF; c.ks = ksGF; c.tanphi = tanGF;
         C.emplace(kk, c);
@@ -488,11 +489,11 @@ class FixShpbModel : public Fix {
             double rs = rad[a - 1] + rad[b - 1];
             V3 d = xs[h] - xs[g];
             if (std::fabs(d.x) > rs || std::fabs(d.y) > rs) continue;
-            uint64_t kk = key(a, b);
-            if (C.count(kk) || hasInter.count(kk)) continue;
             int t1 = std::min(a, b), t2 = std::max(a, b);   // YADE's collider: id1 < id2
             V3 dd = X(loc(t2)) - X(loc(t1));
             if (rs * rs - sqn(dd) < 0) continue;
+            uint64_t kk = key(a, b);
+            if (C.count(kk) || hasInter.count(kk)) continue;
             Inter c; c.t1 = t1; c.t2 = t2; c.geom = SPHERE_SPHERE; c.cls = C_SPECIMEN;
             c.kn = knGG; c.ks = ksGG; c.tanphi = tanGG;
             C.emplace(kk, c);
