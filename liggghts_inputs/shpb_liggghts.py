@@ -81,17 +81,23 @@ class Liggghts:
         self.lib.lammps_close(self.ptr)
 
 
+_VERSION = {}
+
+
 def _liggghts_version() -> str:
-    """'LIGGGHTS-PUBLIC 3.8.0' from the library's version string (no instance needed)."""
+    """LIGGGHTS's version: the installed Debian package's (the library the add-on links against)."""
+    if "v" in _VERSION:
+        return _VERSION["v"]
     try:
         import subprocess
-        out = subprocess.run(["strings", "-n", "12", LIB], capture_output=True, text=True, timeout=30).stdout
-        for ln in out.splitlines():
-            if ln.startswith("LIGGGHTS") and "Version" in ln:
-                return ln.replace("(Version ", "").rstrip(")").replace("LIGGGHTS LIGGGHTS", "LIGGGHTS").strip()
+        out = subprocess.run(["dpkg-query", "-W", "-f=${Version}", "libliggghts3"], capture_output=True, text=True,
+                             timeout=30).stdout.strip()
+        if out:
+            _VERSION["v"] = f"LIGGGHTS-PUBLIC 3.8 (Debian libliggghts3 {out})"
+            return _VERSION["v"]
     except (OSError, ValueError):
         pass
-    return "LIGGGHTS 3.8.0"
+    return "LIGGGHTS-PUBLIC (unknown version)"
 
 
 def engine_version() -> str:
