@@ -15,7 +15,7 @@ from typing import List, Optional
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SOURCES = ("shpbkit/*.py", "shpbkit/engines/*.py", "shpbkit/calibration.json", "shpbkit/packings/*",
-           "yade_scripts/*.py", "liggghts_inputs/*.py", "postprocess/schema.py", "postprocess/provenance.py")
+           "yade_scripts/*.py", "liggghts_inputs/*.py", "liggghts_inputs/addon/*.cpp", "postprocess/schema.py", "postprocess/provenance.py")
 # batch and report tools: they choose and summarise runs, they do not compute one
 NOT_PHYSICS = {"shpbkit/sweep.py", "shpbkit/reproduce.py", "shpbkit/resolution.py", "shpbkit/bench.py",
                "shpbkit/crosscheck.py", "shpbkit/executors.py", "shpbkit/cli.py", "shpbkit/calibrate.py",
