@@ -35,7 +35,6 @@ def test_options_are_checked_and_keyed(table, tmp_path):
 def test_sweep_engine_option_reaches_the_result(table, tmp_path):
     out = tmp_path / "sw"
     cmd = [os.path.join(ROOT, "shpb"), "sweep", table, "--engine", "liggghts", "--out", str(out), "--quiet"]
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     r = subprocess.run(cmd + ["--engine-option", "drop_bond_shear=1"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     (f,) = glob.glob(str(out / "runs" / "*.h5"))
