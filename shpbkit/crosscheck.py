@@ -397,10 +397,12 @@ def bench_engines(out_dir: Optional[str] = None, case: str = "base", sets: Itera
 
 # ---------------------------------------------------------------------------------------------------
 def cmd_crosscheck(args) -> int:
-    names = args.cases if args.cases is not None else list(DEFAULT_CASES)
+    # neither --cases nor --ensembles: the defaults of both; one of them given: only what it names
+    default = args.cases is None and args.ensembles is None
+    names = args.cases if args.cases is not None else (list(DEFAULT_CASES) if default else [])
     if names == ["all"]:
         names = list(ALL_CASES)
-    ens = args.ensembles if args.ensembles is not None else list(DEFAULT_ENSEMBLES)
+    ens = args.ensembles if args.ensembles is not None else (list(DEFAULT_ENSEMBLES) if default else [])
     if ens == ["none"]:
         ens = []
     known = cases()
@@ -443,8 +445,10 @@ def register(sub):
                                    "Ensembles: " + ", ".join(f"{k} ({v[0]}{', ' + ', '.join(v[1]) if v[1] else ''})"
                                                              for k, v in ENSEMBLES.items())
                                    + " (default: all; 'none'). See docs/crosscheck.md.")
-    c.add_argument("--cases", nargs="+", metavar="CASE", help="pairwise case names (default: %(default)s)")
-    c.add_argument("--ensembles", nargs="+", metavar="NAME", help="ensembles to run (default: all; 'none')")
+    c.add_argument("--cases", nargs="+", metavar="CASE",
+                   help=f"pairwise case names (default: {' '.join(DEFAULT_CASES)} unless --ensembles is given)")
+    c.add_argument("--ensembles", nargs="+", metavar="NAME",
+                   help="ensembles to run (default: all of them unless --cases is given; 'none')")
     c.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, metavar="N",
                    help="strength seeds per ensemble and engine (default: %(default)s)")
     c.add_argument("--out", required=True, metavar="DIR", help="folder for the results, plots and report")
