@@ -246,8 +246,15 @@ def simulate(model, rec, options, emit):
         nfail = 0
         nsnap = 0
         bounds = sorted({it for it in range(n) if rec.progress_due(it)} | {n - 1})
+        chunk = 20          # steps per native run, adapted to ~0.05 s of wall time: a SIGTERM (the
+        #                     kit gone) is handled between two runs, so the private folder goes too
         for it in bounds:
-            sc.step_to(it)
+            while sc.done < it:
+                t0 = time.time()
+                target = it if sc.done < 0 and it == 0 else min(it, max(sc.done, 0) + chunk)
+                sc.step_to(target)
+                el = time.time() - t0
+                chunk = max(1, min(100000, int(chunk * (0.05 / el if el > 0 else 2.0)) or 1))
             S = sc.signals(done, it + 1 - done)
             sl = slice(done, it + 1)
             sig["time"][sl] = np.arange(done, it + 1) * rec.dt

@@ -52,6 +52,7 @@
 #include <mpi.h>
 #include <cmath>
 #include <cstring>
+#include <cstdio>
 #include <cstdint>
 #include <map>
 #include <unordered_map>
@@ -113,6 +114,11 @@ inline int failure_mode(double N, double tau, double St, double bm) {
   return (N > 0 && N / St >= tau / (std::sqrt(bm) * St)) ? 0 : 1;
 }
 
+// a fatal error: one line on stderr (the kit's engine log; LIGGGHTS's screen is off) and in
+// LIGGGHTS's log, then LIGGGHTS's own exit
+#define SHPB_FATAL(msg) do { fprintf(stderr, "ERROR: fix shpb/model: %s\n", msg); fflush(stderr); \
+                             error->all(FLERR, "fix shpb/model: " msg); } while (0)
+
 inline uint64_t key(int a, int b) {
   if (a > b) std::swap(a, b);
   return (uint64_t(uint32_t(a)) << 32) | uint32_t(b);
@@ -122,8 +128,8 @@ class FixShpbModel : public Fix {
  public:
   FixShpbModel(LAMMPS* lmp, int narg, char** arg) : Fix(lmp, narg, arg) {
     if (comm->nprocs > 1)
-      error->all(FLERR, "fix shpb/model: runs on one process only (the kit's add-on keeps its interaction "
-                        "state per process; docs/crosscheck.md)");
+      SHPB_FATAL("runs on one process only (the kit's add-on keeps its interaction state on one process; "
+                 "docs/crosscheck.md)");
   }
   int setmask() override { return FixConst::POST_FORCE; }
   void setup(int vflag) override { post_force(vflag); }
@@ -192,7 +198,7 @@ class FixShpbModel : public Fix {
   // atom data by tag (serial: every atom is local)
   inline int loc(int tag) {
     int i = atom->map(tag);
-    if (i < 0) error->one(FLERR, "fix shpb/model: an atom of an interaction is not on this process");
+    if (i < 0) SHPB_FATAL("an atom of an interaction is not on this process (lost from the box?)");
     return i;
   }
   inline V3 X(int i) { double** x = atom->x; return V3(x[i][0], x[i][1], x[i][2]); }
@@ -265,7 +271,7 @@ class FixShpbModel : public Fix {
   V3 geomBS(Inter& c, int i1, int i2) {
     V3 cb, cs; bool inside;
     double depth = boxDepth(i1, i2, &cb, &cs, &inside);
-    if (inside) error->one(FLERR, "fix shpb/model: a grain's centre is inside a bar face");
+    if (inside) SHPB_FATAL("a grain's centre is inside a bar face");
     V3 pt1 = cb + X(i1);
     double l = nrm(cs);
     cs = V3(cs.x / l, cs.y / l, cs.z / l);
@@ -352,7 +358,7 @@ class FixShpbModel : public Fix {
 
   // ---- one step ----------------------------------------------------------------------------------
   void post_force(int) override {
-    if (!configured) error->all(FLERR, "fix shpb/model: not configured (shpb_configure_done)");
+    if (!configured) SHPB_FATAL("not configured (shpb_configure_done)");
     double** f = atom->f;
     double** tq = atom->torque;
     bigint step = update->ntimestep;
@@ -366,8 +372,8 @@ class FixShpbModel : public Fix {
       }
       return;
     }
-    if (step != lastStep + 1) error->all(FLERR, "fix shpb/model: time steps must follow one another");
-    if (step >= nsteps) error->all(FLERR, "fix shpb/model: run past the configured number of steps");
+    if (step != lastStep + 1) SHPB_FATAL("time steps must follow one another");
+    if (step >= nsteps) SHPB_FATAL("run past the configured number of steps");
     lastStep = step;
     std::fill(cacheF.begin(), cacheF.end(), 0.0);
     std::fill(cacheT.begin(), cacheT.end(), 0.0);
