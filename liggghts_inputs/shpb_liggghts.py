@@ -12,8 +12,7 @@ the snapshots (energies included) in C++ buffers.  LIGGGHTS runs natively (``run
 one progress interval); the driver copies the buffers after each chunk.
 
 Adapter contract (shpbkit.engines.base.Engine.run): :func:`engine_version`, :func:`simulate`,
-:func:`relaunch`; :func:`run_job` does the template's steps itself (parse, check, build, record,
-write) until the base class does them.
+:func:`relaunch`; the template (parse, check, build, record, write) is the base class's.
 
 The scene's files go to a private temporary folder (removed at the end), so two runs with the same
 ``--out`` never share one.  Serial, the process sets OMPI_MCA_ess_singleton_isolated=1 and
@@ -34,7 +33,7 @@ if __package__ in (None, ""):  # run as a script: the kit's root on the path
 
 import numpy as np  # noqa: E402
 
-from shpbkit.engines.liggghts import SERIAL_MPI_ENV  # noqa: E402
+from liggghts_inputs.engine import SERIAL_MPI_ENV  # noqa: E402
 
 LIB = os.environ.get("SHPB_LIGGGHTS_LIB", "/lib/x86_64-linux-gnu/libliggghts.so.3")
 
@@ -241,7 +240,6 @@ def simulate(model, rec, options, emit):
     try:
         sig = rec.sig
         has_v = "v_i" in sig
-        t_sim = time.time()
         done = 0            # steps copied
         nfail = 0
         nsnap = 0
@@ -277,12 +275,10 @@ def simulate(model, rec, options, emit):
                 for j, name in enumerate(ENERGY_TERMS):
                     rec.energy[name][nsnap] = en[j]
                 nsnap += 1
-            if rec.progress_due(it):
-                emit(rec.progress_line(it))
-        t_sim = time.time() - t_sim
+            rec.tick(it)
     finally:
         sc.close()
-    return dict(sim_wall_time_s=t_sim, mpi_processes=size,
+    return dict(mpi_processes=size,
                 stepping="native run N in chunks of one progress interval (kit add-on fix shpb/model)",
                 integrator="LIGGGHTS velocity Verlet (fix nve for bars, nve/sphere for grains)",
                 contact_law="kit add-on shpb/model: YADE's Law2_ScGeom6D_CohFrictPhys_CohesionMoment "
@@ -303,69 +299,27 @@ def _print(line):
     print(line, flush=True)
 
 
-def run_job(job, emit=_print):
-    """The kit's entry (shpbkit.engines.child): one job (shpbkit.engines.messages.Job) -> one file.
-    The template's steps (parse, check, relaunch, build, record, simulate, write) in one place until
-    shpbkit.engines.base.Engine.run does them."""
-    from shpbkit import model as M
-    from shpbkit.engines import get_engine
-    from shpbkit.engines.base import EngineOptions
-    from shpbkit.params import parse_params
-    from shpbkit.recording import Recording
-    from shpbkit.results import write_run
-    t_wall = time.time()
-    p = parse_params(job.params)
-    options = EngineOptions.from_dict(job.options)
-    eng = get_engine("liggghts")
-    eng.check(p, options)
-    if relaunch(job, options, emit):
-        return job.out
-    model = M.build_model(p)
-    dt = M.time_step(model)
-    rec = Recording(model, dt)
-    attrs = simulate(model, rec, options, emit if job.progress else (lambda line: None))
-    if attrs is None:
-        return None
-    rec.finish()
-    run_attrs = dict(dt=dt, critical_dt=M.critical_time_step(model), n_steps=rec.n_steps,
-                     snapshot_every=rec.every, wall_time_s=time.time() - t_wall)
-    run_attrs.update(attrs)
-    write_run(model, job.out, rec, run_attrs, "liggghts", engine_version(), job.description,
-              options=eng.stored_options(options), command=job.command)
-    return job.out
-
-
 def main():
-    """Standalone: the base case (or YADE_BATCH=TABLE:LINE) -> shpb_base.h5."""
+    """Standalone: the base case, or the row of YADE_BATCH=TABLE:LINE (read by shpbkit.table, the
+    kit's one table reader; columns are model parameters and ``out``) -> one result file, through
+    the engine's run template (shpbkit.engines.base.Engine.run)."""
+    from shpbkit.engines import get_engine
     from shpbkit.engines import messages as MSG
     from shpbkit.params import DEFAULTS
-    out = os.path.abspath("shpb_base.h5")
-    job = MSG.Job(params=DEFAULTS.to_dict(), out=out, options={}, progress=True, description="", command=None) \
-        if hasattr(MSG, "Job") else None
-    res = run_job(job)
+    from postprocess.provenance import user_command
+    spec = os.environ.get("YADE_BATCH", "")
+    params, desc, out = DEFAULTS, "", ""
+    if spec:
+        from shpbkit.table import read_table
+        path, line = spec.rsplit(":", 1)
+        row = next(j for j in read_table(path) if j.line == int(line))
+        params, desc, out = row.params, row.description, str(row.knobs.get("out", "") or "")
+    out = os.path.abspath(out or (desc or "shpb_base") + ".h5")
+    job = MSG.Job(engine="liggghts", params=params.to_dict(), out=out, description=desc, command=user_command())
+    res = get_engine("liggghts").run(job, _print)
     if res:
         print(f"RESULT {res}", flush=True)
 
 
 if __name__ == "__main__":
     main()
-
-
-def run_model(model, out, options=None, description="", emit=_print):
-    """Run an already built ``model`` (tests, studies) and write ``out``: the steps of run_job
-    without parsing and checking."""
-    from shpbkit import model as M
-    from shpbkit.engines.base import DEFAULT_OPTIONS
-    from shpbkit.recording import Recording
-    from shpbkit.results import write_run
-    t_wall = time.time()
-    options = DEFAULT_OPTIONS if options is None else options
-    dt = M.time_step(model)
-    rec = Recording(model, dt)
-    attrs = simulate(model, rec, options, lambda line: None)
-    rec.finish()
-    run_attrs = dict(dt=dt, critical_dt=M.critical_time_step(model), n_steps=rec.n_steps,
-                     snapshot_every=rec.every, wall_time_s=time.time() - t_wall)
-    run_attrs.update(attrs)
-    write_run(model, out, rec, run_attrs, "liggghts", engine_version(), description, options={}, command="")
-    return out

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import ast
 import shlex
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Dict, List
 
 from .errors import ParameterError
@@ -29,6 +29,7 @@ class Job:
     values: Dict[str, object]  # model parameters given by the row (defaults omitted)
     params: Params
     env: Dict[str, str]
+    knobs: Dict[str, object] = field(default_factory=dict)   # the engine columns' values (out, progress)
 
 
 def _split(line: str) -> List[str]:
@@ -80,7 +81,7 @@ def read_table(path: str) -> List[Job]:
             continue
         if len(toks) != len(header):
             raise ParameterError(f"{path}:{no}", raw.strip(), f"{len(header)} values (columns: {' '.join(header)})")
-        values, env, desc = {}, {}, None
+        values, env, knobs, desc = {}, {}, {}, None
         for col, tok in zip(header, toks):
             if col == "description":
                 # YADE takes the description as raw text (it is not eval()ed); accept a quoted one too
@@ -90,6 +91,7 @@ def read_table(path: str) -> List[Job]:
                 env[col[1:]] = str(_literal(tok, path, no, col))
                 continue
             if col in ENGINE_COLUMNS:
+                knobs[col] = _literal(tok, path, no, col)
                 continue
             if tok == "*":
                 continue
@@ -100,7 +102,7 @@ def read_table(path: str) -> List[Job]:
             raise ParameterError(f"{path}:{no} column '{e.field}'", e.value, e.allowed) from None
         if desc is None:
             desc = ",".join(f"{k}={v}" for k, v in values.items()) or f"line{no}"
-        jobs.append(Job(no, str(desc), values, params, env))
+        jobs.append(Job(no, str(desc), values, params, env, knobs))
     if header is None:
         raise ParameterError(path, "(empty)", "a header line with column names and at least one row")
     if not jobs:

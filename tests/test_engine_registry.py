@@ -65,12 +65,11 @@ def test_unknown_engine_lists_the_known_ones():
     (["--engine", "liggghts", "--set", "alpha=10", "--set", "ks_kn=0"], ["'alpha'", "10.0", "damping"]),
     (["--engine", "liggghts", "--set", "beta=1e-7", "--set", "ks_kn=0"], ["'beta'", "damping"]),
     (["--engine", "liggghts", "--engine-option", "mpi_ranks=2"], ["'mpi_ranks'", "liggghts"]),
-    (["--engine", "liggghts", "--engine-option", "face_radius=500"], ["'face_radius'", "liggghts"]),
+    (["--engine", "liggghts", "--engine-option", "face_radius=500"], ["'face_radius'", "drop_bond_shear"]),
     (["--set", "dt=1e-5"], ["'dt'", "1e-05", "critical time step"]),
     (["--engine-option", "mpi_ranks=0"], ["'mpi_ranks'", "[1, 64]"]),
     (["--engine-option", "mpi_ranks=2"], ["'mpi_ranks'", "yade"]),
-    (["--engine", "liggghts", "--set", "ks_kn=0", "--engine-option", "face_radius=-1"], ["'face_radius'", "-1"]),
-    (["--engine-option", "face_radius=500"], ["'face_radius'", "yade"]),
+    (["--engine-option", "drop_bond_shear=1"], ["'drop_bond_shear'", "yade"]),
     (["--engine-option", "colour=red"], ["'colour'", "mpi_ranks"]),
     (["--engine-option", "drop_bond_shear=maybe"], ["'drop_bond_shear'", "maybe"]),
 ])
@@ -86,11 +85,12 @@ def test_what_an_engine_cannot_do_is_refused_before_anything_is_written(tmp_path
     assert list(tmp_path.iterdir()) == []        # no log, no input folder, no result
 
 
-@pytest.mark.parametrize("var,value", [("SHPB_LIGGGHTS_FACE_RADIUS", "100"), ("SHPB_LIGGGHTS_NP", "2")])
-def test_no_environment_variable_changes_the_engine_unseen(tmp_path, var, value):
+@pytest.mark.parametrize("var,value,instead", [("SHPB_LIGGGHTS_FACE_RADIUS", "100", "flat"),
+                                               ("SHPB_LIGGGHTS_NP", "2", "--engine-option")])
+def test_no_environment_variable_changes_the_engine_unseen(tmp_path, var, value, instead):
     p = shpb("run", "--engine", "liggghts", *LIG_SHORT, "--out", str(tmp_path / "r.h5"),
              env=dict(os.environ, **{var: value}))
-    assert p.returncode == 2 and var in p.stderr and "--engine-option" in p.stderr, p.stderr
+    assert p.returncode == 2 and var in p.stderr and instead in p.stderr, p.stderr
     assert list(tmp_path.iterdir()) == []
 
 
@@ -268,10 +268,10 @@ def test_options_are_frozen_and_validated():
     o = E.EngineOptions()
     with pytest.raises(dataclasses.FrozenInstanceError):
         o.mpi_ranks = 2
-    for kw in ({"mpi_ranks": 0}, {"mpi_ranks": 1.5}, {"mpi_ranks": True}, {"face_radius": float("nan")},
-               {"face_radius": 1.0}, {"drop_bond_shear": 1}):
-        with pytest.raises(OptionError):
-            E.EngineOptions(**kw)
+    for kw in ({"mpi_ranks": 0}, {"mpi_ranks": 1.5}, {"mpi_ranks": True}, {"mpi_ranks": float("nan")},
+               {"face_radius": 300.0}, {"drop_bond_shear": 1}):
+        with pytest.raises((OptionError, TypeError)):
+            E.EngineOptions(**kw) if "face_radius" not in kw else E.EngineOptions.from_dict(kw)
     assert E.parse_options(["mpi_ranks=2", "drop_bond_shear=yes"]) == E.EngineOptions(mpi_ranks=2,
                                                                                       drop_bond_shear=True)
 

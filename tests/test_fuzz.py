@@ -367,7 +367,7 @@ def test_fuzz_xlsx(tmp_path_factory, muts):
     assert peak < MEMORY_BOUND
 
 
-OPTION_KEYS = ["mpi_ranks", "face_radius", "bogus", "", " mpi_ranks", "mpi_ranks ", "=", "k=v"]
+OPTION_KEYS = ["mpi_ranks", "drop_bond_shear", "face_radius", "bogus", "", " mpi_ranks", "mpi_ranks ", "=", "k=v"]
 OPTION_VALUES = ["1", "2", "0", "-1", "64", "65", "1e999", "nan", "inf", "true", "x", "", "[1]", "{}",
                  "[" * 50, "1" * 400, "0.5", "1e-300"]
 

@@ -25,8 +25,8 @@ def test_options_are_checked_and_keyed(table, tmp_path):
     a = plan(table, str(tmp_path / "o"), engine="liggghts")          # the model's defaults run on liggghts
     b = plan(table, str(tmp_path / "o"), engine="liggghts", options=parse_options(["drop_bond_shear=1"]))
     assert a[0].key != b[0].key
-    with pytest.raises(SweepError, match="face_radius"):
-        plan(table, str(tmp_path / "o"), engine="liggghts", options=parse_options(["face_radius=100"]))
+    with pytest.raises(SweepError, match="drop_bond_shear"):
+        plan(table, str(tmp_path / "o"), engine="yade", options=parse_options(["drop_bond_shear=1"]))
     with pytest.raises(SweepError, match="mpi_ranks"):
         plan(table, str(tmp_path / "o"), engine="yade", options=parse_options(["mpi_ranks=2"]))
 

@@ -73,12 +73,8 @@ def build(case: str):
 
 def main(engine, case, out):
     mdl = build(case)
-    if engine == "yade":
-        from yade_scripts import yade_adapter
-        yade_adapter.run(mdl, out, progress=False)
-    else:
-        from liggghts_inputs import shpb_liggghts
-        shpb_liggghts.run_model(mdl, out)
+    from shpbkit.engines import get_engine
+    get_engine(engine).run_model(mdl, out)     # the run template's second half, on this model
 
 
 if __name__ == "__main__":

@@ -11,13 +11,13 @@ class's docstring is the contract); ``get_engine(name)`` finds one.  The command
                the kit's process (no port, no eval, nothing left behind when killed)
   child.py     the engine process's entry (``python3 -m shpbkit.engines.child``)
   messages.py  the job and the lines an engine process answers with (PROGRESS, WARNING, RESULT, DONE)
-  liggghts.py  LIGGGHTS's Engine class (YADE's: yade_scripts/engine.py)
+  (the engines' classes: yade_scripts/engine.py, liggghts_inputs/engine.py)
 """
 from __future__ import annotations
 
 from .base import (DEFAULT_OPTIONS, PYTHON, REGISTRY, ROOT, Engine, EngineOptions, get_engine,  # noqa: F401
                    in_private_netns, kit_version, names, parse_options, private_netns_works, register)
-from .liggghts import LiggghtsEngine
+from liggghts_inputs.engine import LiggghtsEngine  # noqa: E402
 from yade_scripts.engine import YadeEngine, yade_pythonpath  # noqa: E402,F401
 
 # the registry: one line per engine

@@ -36,15 +36,13 @@ class EngineOptions:
     (``--engine-option KEY=VALUE`` on the command line)."""
     mpi_ranks: int = spec(1, "-", "processes of an MPI run (1 = serial; engines with capability 'mpi')",
                           1, 64, kind=int)
-    face_radius: float = spec(300.0, "m", "radius of the sphere that stands for a flat bar face (LIGGGHTS; "
-                              "docs/crosscheck.md has the measured effect)", 10.0, 1e4)
-    drop_bond_shear: bool = spec(False, "-", "run a lattice with ks_kn > 0 on an engine whose bonds have no shear "
-                                 "spring, without them (recorded in the result)", kind=bool)
+    drop_bond_shear: bool = spec(False, "-", "another model, chosen explicitly: the specimen's bonds without their "
+                                 "shear springs (LIGGGHTS; recorded in the result, and part of a sweep's run key)",
+                                 kind=bool)
 
     def __post_init__(self):
         for f in fields(self):
             check(f.name, f.metadata, getattr(self, f.name), OptionError)
-        object.__setattr__(self, "face_radius", float(self.face_radius))
 
     def to_dict(self) -> Dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -91,7 +89,7 @@ def parse_options(items: Iterable[str], base: EngineOptions = DEFAULT_OPTIONS) -
 
 # environment variables that used to change an engine's numbers; refused so that none does unseen
 RETIRED_ENV = {"SHPB_LIGGGHTS_NP": "--engine-option mpi_ranks=N",
-               "SHPB_LIGGGHTS_FACE_RADIUS": "--engine-option face_radius=R"}
+               "SHPB_LIGGGHTS_FACE_RADIUS": "nothing: LIGGGHTS's bar faces are flat now (the kit's add-on)"}
 
 
 def refuse_retired_env(env=os.environ):
@@ -198,24 +196,37 @@ class Engine:
         import time
         from .. import model as M
         from ..params import parse_params
-        from ..recording import Recording
-        from ..results import write_run
         t_wall = time.time()
         params = parse_params(job.params)
         options = EngineOptions.from_dict(job.options)
         self.check(params, options)          # also when a job comes from elsewhere than run_case
-        adapter = self.load_adapter()
-        relaunch = getattr(adapter, "relaunch", None)
+        relaunch = getattr(self.load_adapter(), "relaunch", None)
         if relaunch is not None and relaunch(job, options, emit):
             return job.out
         model = M.build_model(params)        # once per run
         if job.critical_dt > 0:               # solved by the kit already (the same bits: one BLAS thread)
             model._cache.setdefault("critical_dt", job.critical_dt)
+        return self.run_model(model, job.out, options, emit if job.progress else None, job.description,
+                              job.command, t_wall=t_wall)
+
+    def run_model(self, model, out: str, options: "EngineOptions" = None, emit=None, description: str = "",
+                  command: str = "", t_wall: Optional[float] = None) -> Optional[str]:
+        """The template's second half, for a model already built (:meth:`run`, and tests that build
+        a model of their own): the time step, a Recording, ``adapter.simulate``, the energy total,
+        and the file through write_run with this engine's name and version.  ``emit`` receives the
+        progress lines (None: none)."""
+        import time
+        from .. import model as M
+        from ..recording import Recording
+        from ..results import write_run
+        t_wall = time.time() if t_wall is None else t_wall
+        options = DEFAULT_OPTIONS if options is None else options
+        adapter = self.load_adapter()
         dt_crit = M.critical_time_step(model)
         dt = M.time_step(model)
-        rec = Recording(model, dt, emit if job.progress else None)
+        rec = Recording(model, dt, emit)
         t_sim = time.time()
-        own = adapter.simulate(model, rec, options, emit)
+        own = adapter.simulate(model, rec, options, emit if emit is not None else (lambda line: None))
         t_sim = time.time() - t_sim
         if own is None:                       # an MPI rank other than 0
             return None
@@ -223,8 +234,8 @@ class Engine:
         run_attrs = dict(dt=dt, critical_dt=dt_crit, n_steps=rec.n_steps, snapshot_every=rec.every)
         run_attrs.update(own)
         run_attrs.update(wall_time_s=time.time() - t_wall, sim_wall_time_s=t_sim)
-        return write_run(model, job.out, rec, run_attrs, self.name, adapter.engine_version(), job.description,
-                         options=self.stored_options(options), command=job.command)
+        return write_run(model, out, rec, run_attrs, self.name, adapter.engine_version(), description,
+                         options=self.stored_options(options), command=command)
 
     def __repr__(self):
         return f"<engine {self.name}: {', '.join(sorted(self.capabilities))}>"

@@ -1,9 +1,11 @@
-"""LIGGGHTS: the adapter is liggghts_inputs/shpb_liggghts.py, a ctypes driver on libliggghts with the
-kit's C++ add-on (liggghts_inputs/addon/shpb_addon.cpp: YADE's CohFrict bonds and contacts, the
-kit's criterion and the recording, compiled on this machine by liggghts_inputs/addon.py)."""
+"""LIGGGHTS as the kit sees it: this folder is the engine's whole plugin (this class; its adapter
+liggghts_inputs/shpb_liggghts.py, a ctypes driver on libliggghts with the kit's C++ add-on
+liggghts_inputs/addon/shpb_addon.cpp: YADE's CohFrict bonds and contacts, the kit's criterion and
+the recording, compiled on this machine by liggghts_inputs/addon.py), registered by one line in
+shpbkit/engines/__init__.py.  This module loads nothing of LIGGGHTS."""
 from __future__ import annotations
 
-from .base import BOND_SHEAR, Engine, EngineOptions, DEFAULT_OPTIONS
+from shpbkit.engines.base import BOND_SHEAR, DEFAULT_OPTIONS, Engine, EngineOptions
 
 # Serial: loading libmpi starts OpenMPI's singleton mode, which spawns `orted` (listening on
 # 0.0.0.0, [::]) and opens a TCP transport (0.0.0.0:1024).  No orted, no TCP transport: nothing
@@ -22,14 +24,10 @@ class LiggghtsEngine(Engine):
 
     def check(self, params, options: EngineOptions = DEFAULT_OPTIONS) -> None:
         if params.specimen == "packing":   # the add-on's scene is set up for the lattice (and 'none')
-            from ..errors import ParameterError
+            from shpbkit.errors import ParameterError
             raise ParameterError("specimen", params.specimen, "'lattice' or 'none' on engine liggghts "
                                  "(a random packing runs on yade)")
         super().check(params, options)
-
-    def run(self, job, emit):
-        # its adapter still carries its own copy of the run template (run_job)
-        return self.load_adapter().run_job(job, emit)
 
     def environment(self, options: EngineOptions = DEFAULT_OPTIONS):
         return dict(SERIAL_MPI_ENV)
