@@ -153,9 +153,12 @@ def robustness(f: Mapping, factors: Sequence[str]) -> str:
     if f["yes"] == 0:
         return "robust no: 'yes' at no design point" + (f" ('partly' at {f['partly']})" if f["partly"] else "")
     idx = f["indices"]
-    ranked = sorted((x for x in factors if idx[x]["mu_star"] is not None), key=lambda x: -idx[x]["mu_star"])
-    top = [x for x in ranked if idx[x]["ci"][0] and idx[x]["ci"][0] > 0] or ranked[:1]
-    return "hinges on " + ", ".join(top)
+    ranked = sorted((x for x in factors if idx[x]["mu_star"]), key=lambda x: -idx[x]["mu_star"])
+    top = [x for x in ranked if idx[x]["ci"][0] and idx[x]["ci"][0] > 0]
+    if top:
+        return "hinges on " + ", ".join(top)
+    return ("hinges on the readings; this design does not resolve which (every μ* interval reaches 0; largest μ*: "
+            + ", ".join(ranked[:2]) + ")") if ranked else "hinges on the readings (no single step flips it)"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -212,8 +215,10 @@ def markdown(ctx: Mapping, figure: str) -> str:
          f"Sobol sequence (scipy.stats.qmc). Every point is an ensemble: the Table I rows "
          f"{', '.join(r[0] for r in ctx['rows'])} under reading `paper`, each with **{ctx['seeds']} seeds** of the "
          f"bond-strength scatter, judged by the reproduction page's own rules (postprocess/reproduction.py). "
-         f"{ctx['runs']} engine runs, {ctx['wall']:.0f} s wall for the sweep (engine CPU ≈ {ctx['engine_cpu_s'] / 60:.1f} "
-         f"min as the engine reports it).", "",
+         f"{ctx['runs']} engine runs; the sweep took {ctx['wall']:.0f} s wall, the runs' wall times sum to "
+         f"{ctx['engine_cpu_s'] / 60:.1f} min (2 at a time on 2 cores shared with other work)"
+         + (f", engine CPU {ctx['cpu_s'] / 60:.1f} min (getrusage of the finished engine processes)"
+            if ctx.get("cpu_s") else "") + ".", "",
          "| factor | levels | why this range (docs/model.md, 'Sensitivity to the open choices') |", "|---|---|---|"]
     for f in fs:
         L.append(f"| `{f}` | {', '.join(f'{x:g}' for x in F[f]['levels'])} {F[f]['unit'] if F[f]['unit'] != '1' else ''} "

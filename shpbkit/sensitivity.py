@@ -131,9 +131,15 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
                 json.dumps({"trajectories": trajectories, "seeds": seeds, "rows": rows, "points": pts, "seed": seed}))
     runs_dir = os.path.join(out, "sweep")
     t0 = time.time()
+    cpu_file = os.path.join(out, "cpu.json")
     if not report_only:
+        import resource
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         sweep(table, runs_dir, jobs=jobs, engine=engine, base=parse_params({"reading": "paper"}), quiet=quiet,
               figures=False, seeds=seeds, scheduler=scheduler)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        atomic_text(cpu_file, json.dumps({"cpu_s": (after.ru_utime + after.ru_stime) -
+                                          (before.ru_utime + before.ru_stime)}))
     wall = time.time() - t0
     rows_ = collect(runs_dir, jobs or len(os.sched_getaffinity(0)))
     from postprocess import sensitivity_report as SR
@@ -147,7 +153,11 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
         wall_s, cpu = wall, 0.0
     doc = doc or os.path.join(ROOT, "docs", "sensitivity.md")
     figdir = os.path.join(os.path.dirname(doc), "figures", "sensitivity")
-    ctx = {"command": command, "trajectories": trajectories, "seeds": seeds, "rows": rows, "factors": FACTORS,
+    cpu_s = None
+    if os.path.exists(cpu_file):
+        with open(cpu_file) as f:
+            cpu_s = json.load(f).get("cpu_s")
+    ctx = {"cpu_s": cpu_s, "command": command, "trajectories": trajectories, "seeds": seeds, "rows": rows, "factors": FACTORS,
            "points": pts, "runs": len(rows_), "wall": wall_s, "engine_cpu_s": cpu, "result": res}
     SR.write_page(ctx, doc, figdir)
     return ctx

@@ -71,6 +71,8 @@ def test_robustness_words():
     assert SR.robustness(dict(base, yes=10), ["a", "b"]).startswith("robust")
     assert SR.robustness(dict(base, yes=0), ["a", "b"]).startswith("robust no")
     assert SR.robustness(dict(base, yes=4), ["a", "b"]) == "hinges on b"
+    loose = dict(base, yes=4, indices={"a": {"mu_star": 0.0, "ci": (0.0, 0.0)}, "b": {"mu_star": 0.6, "ci": (0.0, 0.9)}})
+    assert SR.robustness(loose, ["a", "b"]).startswith("hinges on the readings; this design does not resolve")
 
 
 def test_the_table_holds_every_point_and_row(tmp_path):
