@@ -174,8 +174,8 @@ def plot(res: Mapping, fig=None):
     ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 2]})
     y = np.arange(len(ids))
     sh = [res["findings"][i]["share"] or 0.0 for i in ids]
-    lo = [sh[k] - (res["findings"][i]["share_ci"][0] or 0) for k, i in enumerate(ids)]
-    hi = [(res["findings"][i]["share_ci"][1] or 0) - sh[k] for k, i in enumerate(ids)]
+    lo = [max(0.0, sh[k] - (res["findings"][i]["share_ci"][0] or 0)) for k, i in enumerate(ids)]
+    hi = [max(0.0, (res["findings"][i]["share_ci"][1] or 0) - sh[k]) for k, i in enumerate(ids)]
     ax1.barh(y, sh, xerr=[lo, hi], color="tab:blue", capsize=2)
     ax1.set_yticks(y, [i for i in ids], fontsize=7)
     ax1.set(xlim=(0, 1), xlabel="share of design points with 'yes' [1]")

@@ -141,16 +141,30 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
         atomic_text(cpu_file, json.dumps({"cpu_s": (after.ru_utime + after.ru_stime) -
                                           (before.ru_utime + before.ru_stime)}))
     wall = time.time() - t0
-    rows_ = collect(runs_dir, jobs or len(os.sched_getaffinity(0)))
+    # the design's runs: DIR/sweep, and any other sweep folder in DIR that ran part of the same design (e.g. a
+    # design extended by more trajectories afterwards); a run is identified by its parameters, so none counts twice
+    import glob
+    dirs = [runs_dir] + sorted(d for d in glob.glob(os.path.join(out, "*")) if d != runs_dir and
+                               os.path.isfile(os.path.join(d, "sweep.json")))
+    rows_, seen = [], set()
+    for d in dirs:
+        for r in collect(d, jobs or len(os.sched_getaffinity(0))):
+            k = json.dumps(r["params"], sort_keys=True)
+            if k not in seen:
+                seen.add(k)
+                rows_.append(r)
     from postprocess import sensitivity_report as SR
     res = SR.analyse(rows_, pts, list(FACTORS), {f: FACTORS[f]["levels"] for f in FACTORS})
-    try:
-        with open(os.path.join(runs_dir, "sweep.json")) as f:
-            sw = json.load(f)
-        wall_s = float(sw.get("wall_s") or wall)
-        cpu = sum(float(r.get("run_wall_s") or 0) for r in sw.get("runs", []) if r.get("same_run_as") is None)
-    except (OSError, ValueError, TypeError):
-        wall_s, cpu = wall, 0.0
+    wall_s, cpu = 0.0, 0.0
+    for d in dirs:
+        try:
+            with open(os.path.join(d, "sweep.json")) as f:
+                sw = json.load(f)
+            wall_s += float(sw.get("wall_s") or 0.0)
+            cpu += sum(float(r.get("run_wall_s") or 0) for r in sw.get("runs", []) if r.get("same_run_as") is None)
+        except (OSError, ValueError, TypeError):
+            pass
+    wall_s = wall_s or wall
     doc = doc or os.path.join(ROOT, "docs", "sensitivity.md")
     figdir = os.path.join(os.path.dirname(doc), "figures", "sensitivity")
     cpu_s = None
@@ -184,7 +198,7 @@ def register(sub):
     s.add_argument("--out", default="results/sensitivity", metavar="DIR",
                    help="study folder (its sweep is resumed from DIR/sweep; default results/sensitivity)")
     s.add_argument("--quick", action="store_true",
-                   help="the reduced design the committed page ran: 5 trajectories, 2 seeds, rows base, v0=10, "
+                   help="the reduced design (the committed page ran it with --trajectories 8): 5 trajectories, 2 seeds, rows base, v0=10, "
                         "sigma_r=2, 5 MPa (default: 10 trajectories, 4 seeds, + v0=2, 7 and sigma_r=20 MPa)")
     s.add_argument("--trajectories", type=int, default=None, metavar="R", help="Morris trajectories")
     s.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds per row and point")
