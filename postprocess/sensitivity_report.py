@@ -246,6 +246,15 @@ def markdown(ctx: Mapping, figure: str) -> str:
             cells.append("—" if x["mu_star"] is None else f"{_f(x['mu_star'], 2)} [{_f(x['ci'][0], 2)}, {_f(x['ci'][1], 2)}]")
         L.append(f"| {names.get(i, i)} | {fr['yes']} / {fr['partly']} / {fr['points']} | "
                  f"{_f(fr['share'], 2)} [{_f(ci[0], 2)}, {_f(ci[1], 2)}] | {robustness(fr, fs)} | " + " | ".join(cells) + " |")
+    groups = {"robust yes": [], "robust no": [], "hinges": []}
+    for i, fr in res["findings"].items():
+        r = robustness(fr, fs)
+        g = "robust yes" if r.startswith("robust:") else "robust no" if r.startswith("robust no") else "hinges"
+        how = r if g == "hinges" else f"yes at {fr['yes']} of {fr['points']}"
+        groups[g].append(f"{names.get(i, i)} ({how})")
+    L += ["", "**In short** (from the table above, computed): holds at every design point: " +
+          ("; ".join(groups["robust yes"]) or "none") + ". Holds at none: " + ("; ".join(groups["robust no"]) or "none") +
+          ". Depends on the readings: " + ("; ".join(groups["hinges"]) or "none") + "."]
     L += ["", f"![Morris indices]({figure})", "", "## The base case's numbers", "",
           "μ*, μ (signed) and σ of the base-case ensemble means per unit range of each factor.", "",
           "| output | " + " | ".join(f"`{f}` μ* [95 %] / μ / σ" for f in fs) + " |", "|---|" + "---|" * len(fs)]
