@@ -153,9 +153,12 @@ def robustness(f: Mapping, factors: Sequence[str]) -> str:
     if f["yes"] == 0:
         return "robust no: 'yes' at no design point" + (f" ('partly' at {f['partly']})" if f["partly"] else "")
     idx = f["indices"]
-    ranked = sorted((x for x in factors if idx[x]["mu_star"] is not None), key=lambda x: -idx[x]["mu_star"])
-    top = [x for x in ranked if idx[x]["ci"][0] and idx[x]["ci"][0] > 0] or ranked[:1]
-    return "hinges on " + ", ".join(top)
+    ranked = sorted((x for x in factors if idx[x]["mu_star"]), key=lambda x: -idx[x]["mu_star"])
+    top = [x for x in ranked if idx[x]["ci"][0] and idx[x]["ci"][0] > 0]
+    if top:
+        return "hinges on " + ", ".join(top)
+    return ("hinges on the readings; this design does not resolve which (every μ* interval reaches 0; largest μ*: "
+            + ", ".join(ranked[:2]) + ")") if ranked else "hinges on the readings (no single step flips it)"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -171,8 +174,8 @@ def plot(res: Mapping, fig=None):
     ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 2]})
     y = np.arange(len(ids))
     sh = [res["findings"][i]["share"] or 0.0 for i in ids]
-    lo = [sh[k] - (res["findings"][i]["share_ci"][0] or 0) for k, i in enumerate(ids)]
-    hi = [(res["findings"][i]["share_ci"][1] or 0) - sh[k] for k, i in enumerate(ids)]
+    lo = [max(0.0, sh[k] - (res["findings"][i]["share_ci"][0] or 0)) for k, i in enumerate(ids)]
+    hi = [max(0.0, (res["findings"][i]["share_ci"][1] or 0) - sh[k]) for k, i in enumerate(ids)]
     ax1.barh(y, sh, xerr=[lo, hi], color="tab:blue", capsize=2)
     ax1.set_yticks(y, [i for i in ids], fontsize=7)
     ax1.set(xlim=(0, 1), xlabel="share of design points with 'yes' [1]")
@@ -212,8 +215,10 @@ def markdown(ctx: Mapping, figure: str) -> str:
          f"Sobol sequence (scipy.stats.qmc). Every point is an ensemble: the Table I rows "
          f"{', '.join(r[0] for r in ctx['rows'])} under reading `paper`, each with **{ctx['seeds']} seeds** of the "
          f"bond-strength scatter, judged by the reproduction page's own rules (postprocess/reproduction.py). "
-         f"{ctx['runs']} engine runs, {ctx['wall']:.0f} s wall for the sweep (engine CPU ≈ {ctx['engine_cpu_s'] / 60:.1f} "
-         f"min as the engine reports it).", "",
+         f"{ctx['runs']} engine runs; the sweep took {ctx['wall']:.0f} s wall, the runs' wall times sum to "
+         f"{ctx['engine_cpu_s'] / 60:.1f} min (2 at a time on 2 cores shared with other work)"
+         + (f", engine CPU {ctx['cpu_s'] / 60:.1f} min (getrusage of the finished engine processes)"
+            if ctx.get("cpu_s") else "") + ".", "",
          "| factor | levels | why this range (docs/model.md, 'Sensitivity to the open choices') |", "|---|---|---|"]
     for f in fs:
         L.append(f"| `{f}` | {', '.join(f'{x:g}' for x in F[f]['levels'])} {F[f]['unit'] if F[f]['unit'] != '1' else ''} "
@@ -241,6 +246,15 @@ def markdown(ctx: Mapping, figure: str) -> str:
             cells.append("—" if x["mu_star"] is None else f"{_f(x['mu_star'], 2)} [{_f(x['ci'][0], 2)}, {_f(x['ci'][1], 2)}]")
         L.append(f"| {names.get(i, i)} | {fr['yes']} / {fr['partly']} / {fr['points']} | "
                  f"{_f(fr['share'], 2)} [{_f(ci[0], 2)}, {_f(ci[1], 2)}] | {robustness(fr, fs)} | " + " | ".join(cells) + " |")
+    groups = {"robust yes": [], "robust no": [], "hinges": []}
+    for i, fr in res["findings"].items():
+        r = robustness(fr, fs)
+        g = "robust yes" if r.startswith("robust:") else "robust no" if r.startswith("robust no") else "hinges"
+        how = r if g == "hinges" else f"yes at {fr['yes']} of {fr['points']}"
+        groups[g].append(f"{names.get(i, i)} ({how})")
+    L += ["", "**In short** (from the table above, computed): holds at every design point: " +
+          ("; ".join(groups["robust yes"]) or "none") + ". Holds at none: " + ("; ".join(groups["robust no"]) or "none") +
+          ". Depends on the readings: " + ("; ".join(groups["hinges"]) or "none") + "."]
     L += ["", f"![Morris indices]({figure})", "", "## The base case's numbers", "",
           "μ*, μ (signed) and σ of the base-case ensemble means per unit range of each factor.", "",
           "| output | " + " | ".join(f"`{f}` μ* [95 %] / μ / σ" for f in fs) + " |", "|---|" + "---|" * len(fs)]
