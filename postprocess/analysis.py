@@ -152,6 +152,17 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
 
     energy = {k: result[k] for k in result if isinstance(k, str) and k.startswith("energy/")}
     internal = S.internal_energy(energy, tf1) if energy else None
+    # simulations: the faces' work on the specimen (recorded face forces and positions) is the
+    # crushing energy itself; the waves' E_i - E_r - E_t also count the bars' ripple left between
+    # gauge and face when the windows close (docs/model.md, "The crushing energy's estimators")
+    if direct is not None and "eps" in direct and result["attrs"].get("source") != "lab":
+        _, _, (xi_, xt_) = W.uniform_time(result["time"], result["bars/incident_face_x"],
+                                          result["bars/transmitted_face_x"])
+        interface = S.interface_work(direct["P1"], direct["P2"], xi_, xt_, dt, tf1, t0=float(t[0]))
+        waves_E_kr = E_kr
+        E_kr, estimator = interface, "interface"
+    else:
+        interface, waves_E_kr = None, E_kr
 
     failures = _failures(result)
     bonds = S.bond_utilisation(result)
@@ -166,7 +177,8 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
         "windows": win,
         "pulses": {"incident": inc, "reflected": ref, "transmitted": tr},
         "energies": {"E_i": E_i, "E_r": E_r, "E_t": E_t, "E_kr": E_kr, "eta": E_kr / E_i if E_i > 0 else None,
-                     "estimator": estimator, "eps2": eps2, "flux": flux},
+                     "estimator": estimator, "eps2": eps2, "flux": flux, "interface": interface,
+                     "waves_E_kr": waves_E_kr},
         "plateau": {"eps_i": eps_i, "t_i": t_i, "t_half": (ta, tb)},
         "expected": expected,
         "dispersion": {"method": method, "note": note},

@@ -52,7 +52,7 @@ FRONT_BROKEN = 0.5    # a sweep breaks the specimen through: at least half of it
 def spearman(x, y) -> Optional[float]:
     """Spearman's rank correlation (postprocess.findings.spearman: tie-averaged ranks); None for fewer
     than 3 points, a constant series or a non-finite value."""
-    from .findings import spearman as _sp
+    from .stats import spearman as _sp
     x, y = np.asarray(x, float).tolist(), np.asarray(y, float).tolist()
     return _sp(x, y) if len(x) == len(y) else None
 

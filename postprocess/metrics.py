@@ -51,7 +51,7 @@ def edge_closeness(points: np.ndarray, pos: np.ndarray) -> np.ndarray:
 
 
 def _spearman(a, b) -> Optional[float]:
-    from .findings import spearman
+    from .stats import spearman
     return spearman(np.asarray(a, float).tolist(), np.asarray(b, float).tolist())
 
 

@@ -170,10 +170,11 @@ def _report_into(result, a: Dict, s: Dict, out: str, animation: bool) -> None:
 
 
 def energy_makeup_html(s: Dict) -> str:
-    """The crushing energy by its estimators (exact flux through the gauge links, EF c0 int eps^2, the
-    run's accounting) and the accounting's make-up with shares (postprocess.summary keys)."""
+    """The crushing energy by its estimators (the faces' work, exact flux through the gauge links,
+    EF c0 int eps^2, the run's accounting) and the accounting's make-up with shares (postprocess.summary keys)."""
     from .summary import make_up_text
-    rows = [("E_kr, exact flux through the gauge links [J]", s.get("E_kr_flux")),
+    rows = [("E_kr, the bar faces' work on the specimen, ∫(P1 v1 − P2 v2) dt [J]", s.get("E_kr_interface")),
+            ("E_kr, exact flux through the gauge links [J]", s.get("E_kr_flux")),
             ("E_kr, EF c0 ∫ε² dt [J]", s.get("E_kr_eps2")),
             ("E_kr, the run's accounting at the windows' close [J]", s.get("E_kr_internal")),
             ("flux − ∫ε² [J]", s.get("E_kr_estimator_difference")),

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from typing import Dict, Mapping, Optional, Tuple
 
+import math
+
 import numpy as np
 
 from .waves import cumulative
@@ -105,6 +107,23 @@ def peak(x: np.ndarray, t: np.ndarray) -> Tuple[float, float, int]:
     """(max value, its time, its index)."""
     i = int(np.nanargmax(x))
     return float(x[i]), float(t[i]), i
+
+
+def interface_work(P1: np.ndarray, P2: np.ndarray, x1: np.ndarray, x2: np.ndarray, dt: float,
+                   t_eval: float, t0: float = 0.0) -> float:
+    """The work the two bar faces do on the specimen up to ``t_eval`` [J] (simulations: the face
+    forces and positions are recorded every step):
+
+        W = int (P1 v1 - P2 v2) dt,      v = dx/dt of each face (central differences)
+
+    with P1, P2 compression positive and x along the bar axis.  This is the energy the specimen
+    (and its face contacts) took from the bars, whatever the bars' waves look like: unlike
+    E_i - E_r - E_t from the gauges it does not count the bars' own ripple between gauge and face
+    (docs/model.md, "The crushing energy's estimators").  Rectangle rule over the samples t < t_eval."""
+    P1, P2 = np.asarray(P1, float), np.asarray(P2, float)
+    v1, v2 = np.gradient(np.asarray(x1, float), dt), np.gradient(np.asarray(x2, float), dt)
+    n = int(min(len(P1), max(0, math.ceil((t_eval - t0) / dt - 1e-9))))
+    return float(np.sum((P1[:n] * v1[:n] - P2[:n] * v2[:n])) * dt)
 
 
 def internal_energy(energy: Mapping[str, np.ndarray], t_eval: float) -> Optional[Dict[str, float]]:

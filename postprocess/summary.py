@@ -29,6 +29,7 @@ UNITS = {
     "energy_drift": "1",
     "energy_estimator": "", "E_i_eps2": "J", "E_r_eps2": "J", "E_t_eps2": "J", "E_kr_eps2": "J",
     "E_kr_flux": "J", "E_kr_estimator_difference": "J", "E_kr_eps2_difference": "J",
+    "E_kr_interface": "J", "E_kr_waves": "J",
     "E_kr_bond_failure": "J", "E_kr_friction": "J", "E_kr_kinetic": "J", "E_kr_elastic": "J",
     "E_kr_damping": "J", "E_kr_contacts": "J",
     "dispersion": "", "P1_error_shift": "1", "P1_error_corrected": "1",
@@ -54,11 +55,17 @@ DOC = {
     "E_kr_internal": "specimen energy from the run's accounting (kinetic + elastic + dissipated in the "
                      "specimen + face contacts) when the wave windows close at the faces",
     "E_kr_difference": "E_kr - E_kr_internal",
-    "energy_estimator": "how E_i, E_r, E_t (and so E_kr, eta) were computed: 'flux' (the chain's exact energy flux "
-                        "through the gauge links, simulations that record the gauge velocities) or 'eps2' "
-                        "(EF c0 int eps^2 dt: lab records and older simulation files)",
+    "energy_estimator": "how E_kr (and eta = E_kr/E_i) was computed: 'interface' (simulations: the work of the "
+                        "bar faces on the specimen, int (P1 v1 - P2 v2) dt to t_energy_eval, from the recorded face "
+                        "forces and positions), else from the waves, E_i - E_r - E_t with E_i, E_r, E_t from "
+                        "'flux' (the chain's exact energy flux through the gauge links) or 'eps2' (EF c0 int "
+                        "eps^2 dt: lab records and older files)",
     "E_kr_eps2": "E_kr from EF c0 int eps^2 dt (the continuous-bar formula), always computed",
     "E_kr_flux": "E_kr from the exact energy flux through the gauge links (None without gauge velocities)",
+    "E_kr_interface": "the bar faces' work on the specimen, int (P1 v1 - P2 v2) dt up to t_energy_eval (simulations; "
+                      "None for lab records): the crushing energy without the waves' ripple error",
+    "E_kr_waves": "E_i - E_r - E_t from the gauge waves (flux, else eps2): the paper's estimator; its difference from "
+                  "E_kr_interface is the bars' ripple left between gauge and face when the windows close",
     "E_kr_estimator_difference": "E_kr_flux - E_kr_eps2 (the continuous-bar formula's error on the chain)",
     "E_kr_eps2_difference": "E_kr_eps2 - E_kr_internal",
     "E_kr_bond_failure": "make-up of E_kr_internal: energy lost in bond failures (at t_energy_eval)",
@@ -115,6 +122,8 @@ def summarize(result: Dict, analysis: Optional[Dict] = None) -> Dict:
         "E_i_eps2": (en.get("eps2") or en)["E_i"], "E_r_eps2": (en.get("eps2") or en)["E_r"],
         "E_t_eps2": (en.get("eps2") or en)["E_t"], "E_kr_eps2": (en.get("eps2") or en)["E_kr"],
         "E_kr_flux": en["flux"]["E_kr"] if en.get("flux") else None,
+        "E_kr_interface": en.get("interface"),
+        "E_kr_waves": en.get("waves_E_kr", en["E_kr"]),
         "E_kr_estimator_difference": (en["flux"]["E_kr"] - en["eps2"]["E_kr"]) if en.get("flux") else None,
         "E_kr_eps2_difference": ((en.get("eps2") or en)["E_kr"] - inner["E_kr_internal"]) if inner else None,
         **make_up(inner),

@@ -10,7 +10,9 @@ def test_summary_uses_the_flux_when_the_gauge_velocities_are_there(tmp_path):
     from postprocess import energy_check
     r = read_result(_file(tmp_path))
     s = summarize(r)
-    assert s["energy_estimator"] == "eps2" and s["E_kr_flux"] is None and s["E_kr"] == s["E_kr_eps2"]
+    # a simulation: the headline is the faces' work; the waves' E_kr (no gauge velocities: eps^2) beside it
+    assert s["energy_estimator"] == "interface" and s["E_kr"] == s["E_kr_interface"] is not None
+    assert s["E_kr_flux"] is None and s["E_kr_waves"] == s["E_kr_eps2"]
     parts = [s[k] for k in ("E_kr_bond_failure", "E_kr_friction", "E_kr_kinetic", "E_kr_elastic", "E_kr_damping",
                             "E_kr_contacts")]
     assert sum(parts) == pytest.approx(s["E_kr_internal"], rel=1e-12)
@@ -24,10 +26,10 @@ def test_summary_uses_the_flux_when_the_gauge_velocities_are_there(tmp_path):
     r2["bars/incident_gauge_velocity"] = vi
     r2["bars/transmitted_gauge_velocity"] = -c0 * np.asarray(r["bars/transmitted_gauge_strain"])
     s2 = summarize(r2)
-    assert s2["energy_estimator"] == "flux"
+    assert s2["energy_estimator"] == "interface" and s2["E_kr"] == s["E_kr"]   # the faces' work: no gauge data
     for k in ("E_i", "E_r", "E_t"):   # one travelling wave per window: flux and eps^2 agree exactly
         assert s2[k] == pytest.approx(s[k + "_eps2"], rel=1e-9), k
-    assert s2["E_kr_flux"] == s2["E_kr"] and s2["E_kr_estimator_difference"] is not None
+    assert s2["E_kr_flux"] == s2["E_kr_waves"] and s2["E_kr_estimator_difference"] is not None
     assert s2["units"]["E_kr_flux"] == "J"
     out = energy_check.text("x.h5", s2)
     assert "flux" in out and "mJ" in out and "accounting" in out

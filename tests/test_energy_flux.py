@@ -20,8 +20,10 @@ K = EF / A
 C0 = A * math.sqrt(K / M_EL)
 
 
-def simulate(k_spec, c_spec, m_spec=0.0155, v0=5.0, dt=5e-8, duration=5.5e-4):
-    """Velocity-Verlet chain; returns the gauge records and the true specimen energy at each step."""
+def simulate(k_spec, c_spec, m_spec=0.0155, v0=5.0, dt=5e-8, duration=5.5e-4, faces=None):
+    """Velocity-Verlet chain; returns the gauge records and the true specimen energy at each step.
+    ``faces`` (a dict) receives the bar faces' records as the engines write them: P1, P2 (the
+    bar-specimen contact forces, compression positive) and x1, x2 (the face elements' positions)."""
     n = NS + NB + 2 + NB
     s0, s1 = NS + NB, NS + NB + 1          # the specimen's two masses
     m = np.full(n, M_EL)
@@ -61,8 +63,12 @@ def simulate(k_spec, c_spec, m_spec=0.0155, v0=5.0, dt=5e-8, duration=5.5e-4):
     inner_links[[gi, gt]] = 0.5            # half of each gauge link: the flux is taken at its midpoint
     E0 = 0.5 * M_EL * NS * v0 ** 2
     F, ext = forces(u, v)
+    P1, P2, x1, x2 = (np.zeros(steps) for _ in range(4))
     for s in range(steps):
         eps_i[s], eps_t[s] = ext[gi] / A, ext[gt] / A
+        P1[s] = -kl[s0 - 1] * min(ext[s0 - 1], 0.0)
+        P2[s] = -kl[s1] * min(ext[s1], 0.0)
+        x1[s], x2[s] = u[s0 - 1], u[s1 + 1]
         vel_i[s], vel_t[s] = 0.5 * (v[gi] + v[gi + 1]), 0.5 * (v[gt] + v[gt + 1])
         pe = 0.5 * kl * np.where(comp_only, np.minimum(ext, 0.0), ext) ** 2
         e_out[s] = 0.5 * np.sum(m[outside] * v[outside] ** 2) + np.sum(pe[out_links])
@@ -74,6 +80,8 @@ def simulate(k_spec, c_spec, m_spec=0.0155, v0=5.0, dt=5e-8, duration=5.5e-4):
         F, ext = forces(u, vh)
         v = vh + 0.5 * dt * F / m
     t = dt * np.arange(steps)
+    if faces is not None:
+        faces.update(P1=P1, P2=P2, x1=x1, x2=x2)
     return t, eps_i, eps_t, vel_i, vel_t, E0 - e_out, e_between
 
 
@@ -130,6 +138,27 @@ def test_neither_wave_estimator_reaches_the_specimen_energy_on_the_chain(intact,
     # the crushing case: absorbed energy a few per cent of E_i, the error the same ripple energy
     assert crushing["true"] > 0.02 * crushing["E_i_flux"]
     assert (crushing["flux"] - crushing["true"]) == pytest.approx(intact["flux"] - intact["true"], rel=0.2)
+
+
+@pytest.mark.parametrize("c_spec", [0.0, 4e3])
+def test_the_faces_work_is_the_specimens_energy(c_spec):
+    """The simulations' headline estimator (postprocess.specimen.interface_work: the bar faces' work
+    on the specimen from the recorded face forces and positions) against the oracle's exact specimen
+    energy at the time the wave windows close, intact and crushing: within 0.05 mJ or 1e-3 relative
+    (the oracle's own energy split at whole steps of velocity Verlet is good to ~0.02 mJ: it reads
+    -0.023 mJ before any wave reaches the specimen), where the wave estimators miss by ~16 mJ
+    (more than 10 % intact and 1 % crushing: test above)."""
+    from postprocess.specimen import interface_work
+    f = {}
+    t, eps_i, eps_t, vel_i, vel_t, e_true, e_between = simulate(k_spec=2e9, c_spec=c_spec, faces=f)
+    r = estimate(t, eps_i, eps_t, vel_i, vel_t, e_true, e_between)
+    L = (NB // 2) * A
+    tf1 = min(r["win"].incident[0] + L / C0 + r["win"].length, r["win"].reflected[1] - L / C0,
+              r["win"].transmitted[1] - L / C0)
+    W_faces = interface_work(f["P1"], f["P2"], f["x1"], f["x2"], r["dt"], tf1)
+    true = float(e_true[int(math.ceil(tf1 / r["dt"] - 1e-9))])
+    assert W_faces == pytest.approx(true, rel=1e-3, abs=5e-5)
+    assert abs(r["flux"] - true) > 10 * abs(W_faces - true)
 
 
 def test_flux_sign_conventions():
