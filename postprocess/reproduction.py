@@ -343,6 +343,8 @@ def markdown(ctx: Mapping) -> str:
           (", ".join(f"'{names[i]}'" for i in none) if none else "none") + " (the evidence is in the row of each).", ""]
     for name, rd in ctx["readings"].items():
         L += [f"## Table I, reading '{name}' (ensemble means ± SE)", "",
+              "E_kr is the bar faces' work on the specimen; η = E_kr / E_i (docs/model.md, \"The crushing energy's "
+              "estimators\").", "",
               "| v0 [m/s] | σ_r [MPa] | μ | n | λ | E_kr [J] | η [%] | σ_max [MPa] | broken [%] | regime shares |",
               "|---|---|---|---|---|---|---|---|---|---|"]
         for r in rd["ens"]:
@@ -354,11 +356,14 @@ def markdown(ctx: Mapping) -> str:
     L += ["## What E_kr is made of", "",
           "The run's own energy accounting at the time the wave windows close at the faces (E_kr_internal, "
           "postprocess/specimen.py), split into its terms, ensemble means [J] and shares of the accounting. Friction is "
-          "one total: the engines record grain–grain and grain–face friction together. Beside it E_kr from the "
-          "waves by EF·c0·∫ε²dt and, where the files record the gauge velocities, by the exact flux through the "
-          "gauge links.", "",
-          "| reading | row | E_kr waves ∫ε² [J] | E_kr flux [J] | E_kr accounting [J] | bond failure | friction | "
-          "kinetic | elastic | damping | face contacts |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "one total: the engines record grain–grain and grain–face friction together. Beside it the page's "
+          "E_kr (the bar faces' work on the specimen, ∫(P1 v1 − P2 v2) dt from the recorded face forces and "
+          "positions: docs/model.md, \"The crushing energy's estimators\") and E_kr from the waves by "
+          "EF·c0·∫ε²dt and, where the files record the gauge velocities, by the exact flux through the gauge "
+          "links (both also count the bars' ripple left between gauge and face).", "",
+          "| reading | row | E_kr faces' work [J] | E_kr waves ∫ε² [J] | E_kr flux [J] | E_kr accounting [J] | "
+          "bond failure | friction | kinetic | elastic | damping | face contacts |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, rd in ctx["readings"].items():
         for r in rd["ens"]:
             tot = r.get("E_kr_internal_mean")
@@ -369,7 +374,8 @@ def markdown(ctx: Mapping) -> str:
                       "E_kr_contacts"):
                 m = r.get(k + "_mean")
                 cells.append("n/a" if m is None else f"{m:.3g} ({100 * m / tot:.0f} %)")
-            L.append(f"| {name} | {_row_name(r)} | {E.text(r, 'E_kr_eps2')} | {E.text(r, 'E_kr_flux')} | "
+            L.append(f"| {name} | {_row_name(r)} | {E.text(r, 'E_kr')} | {E.text(r, 'E_kr_eps2')} | "
+                     f"{E.text(r, 'E_kr_flux')} | "
                      f"{E.text(r, 'E_kr_internal')} | " + " | ".join(cells) + " |")
     L += ["", "## Regime map", "",
           "S_t by the paper's section rule, v0 = 5 m/s, σ_r varied; the kit reading's base case is drawn at the "

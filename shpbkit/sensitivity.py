@@ -148,7 +148,7 @@ def study(out: str, trajectories: int = 10, seeds: int = 4, rows=ROWS_FULL, jobs
                                os.path.isfile(os.path.join(d, "sweep.json")))
     rows_, seen = [], set()
     for d in dirs:
-        for r in collect(d, jobs or len(os.sched_getaffinity(0))):
+        for r in collect(d, jobs or len(os.sched_getaffinity(0)), trust=not report_only):
             k = json.dumps(r["params"], sort_keys=True)
             if k not in seen:
                 seen.add(k)
