@@ -16,8 +16,9 @@ run: deps
 	./shpb report $(OUT)/base.h5 --out $(OUT)/report
 	@echo "base case: result $(OUT)/base.h5; report: open $(OUT)/report/report.html"
 
+# both cores: pytest-xdist (Debian's python3-pytest-xdist), tests spread per file
 test: deps
-	$(PY) -m pytest -q -ra tests
+	$(PY) -m pytest -q -ra -n 2 --dist loadfile tests
 
 # the in-process tier: no engine, no process started, no fuzzing (tests/conftest.py sets the marks)
 test-fast: deps

@@ -1,11 +1,10 @@
 """LIGGGHTS as the kit sees it: this folder is the engine's whole plugin (this class; its adapter
 liggghts_inputs/shpb_liggghts.py, a ctypes driver on libliggghts with the kit's C++ add-on
 liggghts_inputs/addon/shpb_addon.cpp: YADE's CohFrict bonds and contacts, the kit's criterion and
-the recording, compiled on this machine by liggghts_inputs/addon.py), registered by one line in
-shpbkit/engines/__init__.py.  This module loads nothing of LIGGGHTS."""
+the recording, compiled on this machine by liggghts_inputs/addon.py), registered by its last line, read when shpbkit/engines/__init__.py imports it.  This module loads nothing of LIGGGHTS."""
 from __future__ import annotations
 
-from shpbkit.engines.base import BOND_SHEAR, DEFAULT_OPTIONS, Engine, EngineOptions
+from shpbkit.engines.base import BOND_SHEAR, DEFAULT_OPTIONS, Engine, EngineOptions, register
 
 # Serial: loading libmpi starts OpenMPI's singleton mode, which spawns `orted` (listening on
 # 0.0.0.0, [::]) and opens a TCP transport (0.0.0.0:1024).  No orted, no TCP transport: nothing
@@ -31,3 +30,7 @@ class LiggghtsEngine(Engine):
 
     def environment(self, options: EngineOptions = DEFAULT_OPTIONS):
         return dict(SERIAL_MPI_ENV)
+
+
+# the registry line (the package shpbkit.engines imports this module)
+register(LiggghtsEngine())

@@ -54,7 +54,9 @@ def test_the_paper_reading_crushes_the_base_case_and_the_kit_reading_does_not(ru
     # the specimen that crushes takes energy out of the transmitted pulse
     sp, sk = summarize(paper), summarize(kit)
     assert sp["E_kr"] > 10 * sk["E_kr"] and sp["E_t"] < sk["E_t"]
-    assert sp["E_kr"] == pytest.approx(sp["E_i"] - sp["E_r"] - sp["E_t"], rel=1e-9)
+    # the headline is the faces' work; the waves' estimate is the paper's identity
+    assert sp["E_kr"] == sp["E_kr_interface"] and sp["energy_estimator"] == "interface"
+    assert sp["E_kr_waves"] == pytest.approx(sp["E_i"] - sp["E_r"] - sp["E_t"], rel=1e-9)
 
 
 @pytest.mark.slow

@@ -291,17 +291,17 @@ def test_the_engine_process_builds_the_model_once(tmp_path, engine):
 
 
 def res_is_toy_only_there(kit):
-    """The copy differs from the kit by the toy folder and two lines, nothing else."""
+    """The copy differs from the kit by the toy folder and one import line, nothing else."""
     import difflib
     a = open(os.path.join(ROOT, "shpbkit", "engines", "__init__.py")).read().splitlines()
     b = (kit / "shpbkit" / "engines" / "__init__.py").read_text().splitlines()
     added = [l for l in difflib.ndiff(a, b) if l.startswith(("+ ", "- "))]
-    return len(added) == 2 and all(l.startswith("+ ") for l in added)
+    return len(added) == 1 and all(l.startswith("+ ") for l in added)
 
 
 def _kit_with_a_third_engine(dest):
     """A copy of the kit with the toy engine added the way docs/engines.md says: its folder
-    (toy_inputs/) and, in shpbkit/engines/__init__.py, its import and its registry line."""
+    (toy_inputs/: its engine.py registers it) and, in shpbkit/engines/__init__.py, its import line."""
     import shutil
     skip = shutil.ignore_patterns("__pycache__", "*.pyc")
     for d in ("shpbkit", "postprocess", "yade_scripts", "liggghts_inputs"):
@@ -310,16 +310,15 @@ def _kit_with_a_third_engine(dest):
     shutil.copytree(os.path.join(ROOT, "tests", "engine_scripts", "toy_inputs"), dest / "toy_inputs", ignore=skip)
     init = dest / "shpbkit" / "engines" / "__init__.py"
     text = init.read_text()
-    anchor = "register(LiggghtsEngine())\n"
+    anchor = "import liggghts_inputs.engine  # noqa: E402,F401\n"
     assert text.count(anchor) == 1
-    init.write_text(text.replace(anchor, anchor + "from toy_inputs.engine import ToyEngine  # noqa: E402\n"
-                                                  "register(ToyEngine())\n"))
+    init.write_text(text.replace(anchor, anchor + "import toy_inputs.engine  # noqa: E402,F401\n"))
     return dest
 
 
 def test_a_third_engine_is_one_folder_and_a_registry_line(tmp_path):
     """A copy of the kit plus tests/engine_scripts/toy_inputs (engine.py + adapter.py) and its
-    registry line: without any other change the command line and the sweep offer it, its
+    import line: without any other change the command line and the sweep offer it, its
     capabilities are enforced, and it writes a valid result through the launcher, the job line and
     Engine.run's template (Recording, simulate, write_run with its own name and version)."""
     from postprocess.schema import read_result, validate

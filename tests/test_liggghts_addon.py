@@ -28,7 +28,7 @@ SERIAL = {"OMPI_MCA_ess_singleton_isolated": "1", "OMPI_MCA_btl": "self,vader"}
 
 
 def _yade_path():
-    from shpbkit.engines.yade import yade_pythonpath
+    from yade_scripts.engine import yade_pythonpath
     return yade_pythonpath()
 
 

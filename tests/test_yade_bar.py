@@ -33,12 +33,17 @@ def test_gauge_force_against_scipy_oracle(runs):
 
 def test_control_quantities(runs):
     """Incident plateau within 1 % of v0/(2 c0); pulse length within 2 % of 2 l0/c0; incident
-    pulse energy within 1 % of the striker's kinetic energy 1/2 m_s v0^2."""
+    pulse energy by EF c0 int eps^2 within 1 % of the striker's kinetic energy 1/2 m_s v0^2.  The
+    chain's exact energy flux through the gauge (E_i) counts only the incident window: the slow
+    ripple near the chain's cut-off arrives after it (measured 1.2 % of the pulse), so it lies
+    within 1.5 % of that energy and below the continuous-bar formula."""
     s = summarize(read_result(runs()))
+    e_striker = 0.5 * 20 * 0.02465 * 5.0 ** 2
     assert s["c0"] == pytest.approx(C0, rel=1e-12)
     assert s["eps_i"] == pytest.approx(5.0 / (2 * C0), rel=0.01)
     assert s["t_i"] == pytest.approx(2 * 0.2 / C0, rel=0.02)
-    assert s["E_i"] == pytest.approx(0.5 * 20 * 0.02465 * 5.0 ** 2, rel=0.01)
+    assert s["E_i_eps2"] == pytest.approx(e_striker, rel=0.01)
+    assert s["E_i"] == pytest.approx(e_striker, rel=0.015) and s["E_i"] < s["E_i_eps2"] < e_striker
 
 
 def test_control_quantities_other_striker(runs):

@@ -1,7 +1,7 @@
 #!/bin/sh
 # Install the Debian packages the kit needs, only those that are missing.  Idempotent.
 set -eu
-PKGS="yade liggghts libliggghts3 libliggghts-dev libopenmpi-dev g++ openmpi-bin iproute2 python3-numpy python3-h5py python3-matplotlib python3-scipy python3-pytest python3-pil python3-openpyxl python3-hypothesis python3-distributed"
+PKGS="yade liggghts libliggghts3 libliggghts-dev libopenmpi-dev g++ openmpi-bin iproute2 python3-numpy python3-h5py python3-matplotlib python3-scipy python3-pytest python3-pil python3-openpyxl python3-hypothesis python3-distributed python3-pytest-xdist"
 missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

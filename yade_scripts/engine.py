@@ -1,6 +1,5 @@
 """YADE (main engine) as the kit sees it: this folder is the engine's whole plugin (this class, its
-adapter yade_scripts/yade_adapter.py, the scripts YADE users run), registered by one line in
-shpbkit/engines/__init__.py.  The adapter runs with ``/usr/bin/python3`` and YADE imported as a
+adapter yade_scripts/yade_adapter.py, the scripts YADE users run), registered by its last line, read when shpbkit/engines/__init__.py imports it.  The adapter runs with ``/usr/bin/python3`` and YADE imported as a
 library (no network port; the ``yade`` executable opens two).  This module imports nothing of
 YADE: the kit's process reads it, only the engine process imports the adapter."""
 from __future__ import annotations
@@ -8,7 +7,7 @@ from __future__ import annotations
 import glob
 import os
 
-from shpbkit.engines.base import BOND_SHEAR, DAMPING, PERSISTENT, Engine
+from shpbkit.engines.base import BOND_SHEAR, DAMPING, PERSISTENT, Engine, register
 from shpbkit.errors import KitError
 
 
@@ -31,3 +30,7 @@ class YadeEngine(Engine):
 
     def python_paths(self):
         return [yade_pythonpath()]
+
+
+# the registry line (the package shpbkit.engines imports this module)
+register(YadeEngine())

@@ -52,7 +52,8 @@ def _sim_energy_keys():
     """The summary's keys of a run's own energy accounting (its make-up, the chain's flux): none
     of a lab record's."""
     from ..summary import MAKE_UP
-    return tuple(MAKE_UP) + ("E_kr_flux", "E_kr_estimator_difference", "E_kr_eps2_difference", "E_kr_contacts")
+    return tuple(MAKE_UP) + ("E_kr_flux", "E_kr_estimator_difference", "E_kr_eps2_difference", "E_kr_contacts",
+                             "E_kr_interface", "E_kr_waves")
 
 
 STYLE = {"back_face": dict(color="tab:green", label="1-wave: back face σ = P2/A_s"),

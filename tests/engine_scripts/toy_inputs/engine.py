@@ -1,5 +1,5 @@
 """The toy engine's declaration (what the kit's process reads; it imports no engine)."""
-from shpbkit.engines.base import Engine
+from shpbkit.engines.base import Engine, register
 
 
 class ToyEngine(Engine):
@@ -8,3 +8,6 @@ class ToyEngine(Engine):
     adapter = "toy_inputs.adapter"
     capabilities = frozenset()
     option_names = ()
+
+
+register(ToyEngine())
