@@ -450,9 +450,9 @@ def fig6_energy(summaries: Iterable[Dict], key: str, ax=None, fixed: Optional[Di
     ens = bool(Ese.any() or etase.any())   # ensemble means: error bars of one standard error
     if ens:
         l1 = [ax.errorbar(x, E, yerr=Ese, fmt="o-", color="tab:red", capsize=3,
-                          label="E_kr = E_i - (E_r + E_t), mean ± SE")]
+                          label=f"{_ekr_label(rows)}, mean ± SE")]
     else:
-        l1 = ax.plot(x, E, "o-", color="tab:red", label="E_kr = E_i - (E_r + E_t)")
+        l1 = ax.plot(x, E, "o-", color="tab:red", label=_ekr_label(rows))
     Ei = [s.get("E_kr_internal") for s in rows]
     lines = l1
     if any(v is not None for v in Ei):
@@ -524,3 +524,13 @@ def save(fig: Figure, path: str, dpi: int = 110) -> str:
 __all__ = ["plot_pulses", "plot_face_forces", "plot_response", "plot_energy", "plot_fracture_sequence",
            "plot_displacement_field", "animate_fracture", "fig6_energy", "fig7_forces", "draw_grains",
            "run_title", "param_text", "save", "FigureError", "MODE_NAMES"]
+
+
+def _ekr_label(rows) -> str:
+    """What E_kr is in these rows: the bar faces' work (simulations) or the waves' E_i - (E_r + E_t)."""
+    kinds = {s.get("energy_estimator") for s in rows}
+    if kinds == {"interface"}:
+        return "E_kr (the faces' work on the specimen)"
+    if kinds and kinds <= {"eps2", "flux"}:
+        return "E_kr = E_i - (E_r + E_t)"
+    return "E_kr (crushing energy)"

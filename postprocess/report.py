@@ -129,7 +129,10 @@ def _report_into(result, a: Dict, s: Dict, out: str, animation: bool) -> None:
     en = a["energies"]
     inner = a["internal"]
     energy_rows = [("E_i (incident)", en["E_i"]), ("E_r (reflected)", en["E_r"]), ("E_t (transmitted)", en["E_t"]),
-                   ("E_kr = E_i - (E_r + E_t)", en["E_kr"]), ("η = E_kr / E_i", en["eta"])]
+                   (("E_kr, the bar faces' work on the specimen" if en.get("estimator") == "interface"
+                     else "E_kr = E_i - (E_r + E_t)"), en["E_kr"]),
+                   ("E_i - (E_r + E_t) from the waves", en.get("waves_E_kr", en["E_kr"])),
+                   ("η = E_kr / E_i", en["eta"])]
     if inner:
         energy_rows += [(f"E_kr_internal at t = {inner['t_eval'] * 1e6:.1f} µs (run's accounting)", inner["E_kr_internal"]),
                         ("E_kr - E_kr_internal", en["E_kr"] - inner["E_kr_internal"])]

@@ -41,7 +41,9 @@ DOC = {
     "eps_i": "incident plateau strain magnitude at the gauge (mean over the central half of the pulse)",
     "t_i": "incident pulse duration: half-height width at the gauge",
     "E_i": "incident pulse energy EF c0 int eps^2 dt over its window (same for E_r, E_t)",
-    "E_kr": "crushing energy E_i - (E_r + E_t)", "eta": "crushing efficiency E_kr / E_i",
+    "E_kr": "crushing energy: for a simulation the bar faces' work on the specimen (E_kr_interface), for a lab "
+            "record E_i - (E_r + E_t) from the waves (E_kr_waves); energy_estimator says which",
+    "eta": "crushing efficiency E_kr / E_i",
     "P1_max": "peak incident-face force: the recorded contact force (simulation) or from the waves (lab)",
     "P1_max_waves": "peak of P1 = -EF (eps_i + eps_r) at the face, dispersion-corrected",
     "sigma_max": "peak of sigma = (P1 + P2) / (2 A_SA) from the waves, during the analysis interval",
