@@ -111,15 +111,8 @@ def private_workdir() -> str:
     """A new private folder (mode 0700) in TMPDIR for one run's scene files and OpenMPI's session
     files, named with this process's id; folders of processes that no longer exist (killed runs)
     are removed first."""
-    import glob
-    from postprocess.schema import pid_alive
-    for d in glob.glob(os.path.join(tempfile.gettempdir(), WORKDIR_PREFIX + "*-*")):
-        try:
-            pid = int(os.path.basename(d)[len(WORKDIR_PREFIX):].split("-", 1)[0])
-        except ValueError:
-            continue
-        if pid != os.getpid() and not pid_alive(pid) and os.stat(d).st_uid == os.getuid():
-            shutil.rmtree(d, ignore_errors=True)
+    from postprocess.schema import clean_dead_folders
+    clean_dead_folders(tempfile.gettempdir(), WORKDIR_PREFIX)
     return tempfile.mkdtemp(prefix=f"{WORKDIR_PREFIX}{os.getpid()}-")
 
 

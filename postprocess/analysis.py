@@ -139,6 +139,7 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
             _, _, (xi, xt) = W.uniform_time(result["time"], result["bars/incident_face_x"],
                                             result["bars/transmitted_face_x"])
             direct["eps"] = S.direct_strain(xi, xt, l_SA)
+            direct["x1"], direct["x2"] = xi, xt
         direct["stress_mean"] = (d1 + d2) / (2.0 * A_SA)
         direct["equilibrium_error"] = S.equilibrium_error(d1[interval], d2[interval], floor=f_floor)
         ref_scale = max(float(np.max(np.abs(d1[interval]))) if i_in.size else 0.0, 1e-300)
@@ -155,10 +156,8 @@ def analyze(result: Dict, dispersion: str = "auto", start: Optional[float] = Non
     # simulations: the faces' work on the specimen (recorded face forces and positions) is the
     # crushing energy itself; the waves' E_i - E_r - E_t also count the bars' ripple left between
     # gauge and face when the windows close (docs/model.md, "The crushing energy's estimators")
-    if direct is not None and "eps" in direct and result["attrs"].get("source") != "lab":
-        _, _, (xi_, xt_) = W.uniform_time(result["time"], result["bars/incident_face_x"],
-                                          result["bars/transmitted_face_x"])
-        interface = S.interface_work(direct["P1"], direct["P2"], xi_, xt_, dt, tf1, t0=float(t[0]))
+    if direct is not None and "x1" in direct and result["attrs"].get("source") != "lab":
+        interface = S.interface_work(direct["P1"], direct["P2"], direct["x1"], direct["x2"], dt, tf1, t0=float(t[0]))
         waves_E_kr = E_kr
         E_kr, estimator = interface, "interface"
     else:

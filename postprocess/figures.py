@@ -516,6 +516,18 @@ def _shared_params(rows, exclude):
     return {k: v for k, v in first.items() if k != exclude and all(r["params"].get(k) == v for r in rows)}
 
 
+def draw_into(out: str, made: Dict[str, str], name: str, fname: str, make) -> None:
+    """Draw one figure of a report: ``make()`` saved as ``out/fname`` and ``made[name] = fname``, or,
+    when it cannot be drawn (FigureError), ``made[name]`` says why."""
+    try:
+        fig = make()
+    except FigureError as e:
+        made[name] = f"not drawn: {e}"
+        return
+    save(fig, os.path.join(out, fname))
+    made[name] = fname
+
+
 def save(fig: Figure, path: str, dpi: int = 110) -> str:
     fig.savefig(path, dpi=dpi)
     return path

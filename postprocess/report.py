@@ -24,13 +24,7 @@ def write_figures(result, a: Dict, out: str, animation: bool = True) -> Dict[str
     made: Dict[str, str] = {}
 
     def one(name, fname, make):
-        try:
-            fig = make()
-        except F.FigureError as e:
-            made[name] = f"not drawn: {e}"
-            return
-        F.save(fig, os.path.join(out, fname))
-        made[name] = fname
+        F.draw_into(out, made, name, fname, make)
 
     one("pulses", "fig5a_pulses.png", lambda: F.plot_pulses(a))
     one("response", "fig5b_response.png", lambda: F.plot_response(a))

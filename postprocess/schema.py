@@ -188,6 +188,30 @@ def clean_parts(folder: str, name: Optional[str] = None) -> List[str]:
     return gone
 
 
+def clean_dead_folders(base: str, prefix: str) -> List[str]:
+    """Remove the folders ``PREFIXPID-*`` in ``base`` that processes no longer running left behind
+    (a killed packer's or LIGGGHTS run's private folder); only real folders this user owns, never
+    this process's; returns their names."""
+    gone = []
+    try:
+        names = os.listdir(base)
+    except OSError:
+        return gone
+    for n in names:
+        pid = n[len(prefix):].split("-", 1)[0]
+        if not n.startswith(prefix) or not pid.isdigit() or int(pid) == os.getpid() or pid_alive(int(pid)):
+            continue
+        full = os.path.join(base, n)
+        try:
+            ok = os.path.isdir(full) and not os.path.islink(full) and os.stat(full).st_uid == os.getuid()
+        except OSError:
+            continue
+        if ok:
+            shutil.rmtree(full, ignore_errors=True)
+            gone.append(n)
+    return gone
+
+
 def _ordinary_mode(fd: int) -> None:
     """mkstemp makes 0600; a result or summary file is an ordinary file (0666 less the umask)."""
     umask = os.umask(0)

@@ -204,13 +204,7 @@ def lab_report(result, out: str, a: Dict, s: Dict) -> None:
     made: Dict[str, str] = {}
 
     def one(name, fname, make):
-        try:
-            fig = make()
-        except F.FigureError as e:
-            made[name] = f"not drawn: {e}"
-            return
-        F.save(fig, os.path.join(out, fname))
-        made[name] = fname
+        F.draw_into(out, made, name, fname, make)
 
     one("pulses", "pulses.png", lambda: F.plot_pulses(a))
     one("stress_strain", "stress_strain.png", lambda: plot_stress_strain(a, s))

@@ -6,11 +6,10 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import tempfile
 
-from postprocess.schema import atomic_text, pid_alive
+from postprocess.schema import atomic_text, clean_dead_folders
 
 from .. import packing as P
 from ..errors import EngineError, KitError
@@ -38,24 +37,7 @@ def _die_with_parent() -> None:
 
 def clean_stale_tmp(base: str = None) -> list:
     """Remove the shpb-pack-PID-* folders of packers that were killed (PID no longer running)."""
-    base = base or tempfile.gettempdir()
-    gone = []
-    try:
-        names = os.listdir(base)
-    except OSError:
-        return gone
-    for n in names:
-        parts = n[len(TMP_PREFIX):].split("-", 1)
-        if not n.startswith(TMP_PREFIX) or not parts[0].isdigit():
-            continue
-        pid = int(parts[0])
-        if pid == os.getpid() or pid_alive(pid):
-            continue
-        full = os.path.join(base, n)
-        if os.path.isdir(full) and not os.path.islink(full):
-            shutil.rmtree(full, ignore_errors=True)
-            gone.append(n)
-    return gone
+    return clean_dead_folders(base or tempfile.gettempdir(), TMP_PREFIX)
 
 
 def make(p, quiet: bool = True) -> str:
