@@ -70,8 +70,14 @@ def envelope(St, bm):
 
 def violated(N, tau2, St, env):
     """Boolean array: which bonds fail.  ``N`` tension positive [N], ``tau2`` = tau^2 [N^2],
-    ``St`` tensile limits [N], ``env`` = :func:`envelope` (St, bm)."""
-    return (N >= St) | (tau2 >= env * (St - N))
+    ``St`` tensile limits [N], ``env`` = :func:`envelope` (St, bm).
+
+    One comparison, ``tau2 >= env (S_t - N)``, is the whole criterion ``N >= S_t or tau^2 >=
+    env (S_t - N)``: with env >= 0 (m - 1 >= 0: the brittleness n >= 0) and tau^2 >= 0, N >= S_t
+    makes the right-hand side <= 0 (a zero or negative number times env; -0.0 included), so the
+    second test holds whenever the first does (NaN fails both).  Half the work on the engines' hot
+    path; tests/test_criterion.py checks it against the two-test form."""
+    return tau2 >= env * (St - N)
 
 
 def failure_mode(N, tau, St, bm):

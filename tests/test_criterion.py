@@ -50,3 +50,21 @@ def test_utilisation_and_violated_agree_on_a_grid():
 def test_modes():
     c = Criterion(8.0)
     assert c.mode(1.0, 0.0, 1.0) == TENSILE and c.mode(0.0, 1.0, 1.0) == SHEAR and c.mode(-1.0, 0.0, 1.0) == SHEAR
+
+
+def test_one_comparison_is_the_two_test_criterion_bit_for_bit():
+    """violated() drops the tensile test (N >= S_t implies tau^2 >= env (S_t - N) for env >= 0):
+    the same booleans as the paper's two-test form on random values, on the tensile boundary
+    N = S_t exactly, beyond it, at tau = 0, with n = 0 (env = 0), and NaN."""
+    rng = np.random.default_rng(11)
+    for n in (0.0, 3.0, 8.0, 1e6):
+        bm = Criterion(n).m_minus_1
+        St = rng.uniform(0.1, 5.0, 20000)
+        N = np.concatenate([rng.uniform(-4.0, 2.0, 17000) * St[:17000], St[17000:18000],
+                            St[18000:19000] * (1 + 1e-16), np.full(1000, np.nan)])
+        tau2 = np.concatenate([(rng.uniform(0, 4, 18000) * St[:18000]) ** 2, np.zeros(2000)])
+        env = envelope(St, bm)
+        two = (N >= St) | (tau2 >= env * (St - N))
+        assert np.array_equal(violated(N, tau2, St, env), two)
+        assert violated(N, tau2, St, env)[17000:19000].all()      # at and beyond S_t: always
+        assert not violated(N, tau2, St, env)[19000:].any()       # NaN never fails a bond

@@ -51,6 +51,25 @@ def test_address_from_repr():
         BV.address(object())
 
 
+def test_group_sums_are_the_python_loops_bit_for_bit():
+    """seqsum (one cumulative sum over a padded table) gives each group's left-to-right sum from
+    0.0, as `tot[g] += v` does: random values over 25 decades, negative zeros, empty groups."""
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        n, G = int(rng.integers(0, 300)), int(rng.integers(1, 7))
+        v = rng.standard_normal(n) * 10.0 ** rng.integers(-20, 5, n)
+        if n:
+            v[rng.integers(0, n, 3)] = -0.0
+        g = rng.integers(0, G, n)
+        ref = [0.0] * G
+        for x, k in zip(v.tolist(), g.tolist()):
+            ref[k] += x
+        got = BV.seqsum(v, g, G)
+        assert np.array_equal(np.array(ref).view(np.int64), np.array(got).view(np.int64)), trial
+    assert BV.seqsum([1e16, 1.0, 1.0], [0, 0, 0], 1) == [1e16]        # sequential, not pairwise
+    assert BV.seqsum([], [], 3) == [0.0, 0.0, 0.0]
+
+
 def test_memory_outside_the_process_is_refused():
     r = BV.readable_ranges()
     assert BV._inside(r, id(r), id(r) + 8)
@@ -75,8 +94,25 @@ def test_view_reads_what_the_attributes_read(guard):
 
 
 def test_energies_and_grain_snapshots_from_the_view_are_the_attribute_paths(guard):
+    assert guard["prev_equal"]
     assert guard["energies_equal"] and guard["energy_terms_nonzero"] >= 8
     assert guard["snapshot_equal"] and guard["rotation_nonzero"] > 10
+
+
+def test_signal_tape_from_the_view_is_the_attribute_paths_every_step(guard):
+    """1600 steps, the incident wave through the incident gauge (its two elements' forces made of
+    their links' pushes), both faces loaded: every primitive of every step is the same bits."""
+    assert guard["tape_kind"] == "view" and guard["tape_equal"]
+    assert guard["tape_checks"] >= 2                       # step 0, 1000 and the last
+    nz = guard["tape_nonzero"]
+    for k in ("dot_i", "va_i", "vb_i", "fa_i", "fb_i", "x_1", "x_2", "vx_1", "F_1", "F_2"):
+        assert nz[k] > 1000, (k, nz[k])
+    assert nz["c_1"] > 400 and nz["c_2"] > 200         # the faces' links, once the wave is there
+
+
+def test_signal_tape_read_wrong_during_the_run_stops_it(guard):
+    assert guard["tape_midrun"].startswith("signal view: x_1 = 0.0 at step 5 differs from the attribute read")
+    assert guard["tape_midrun_step"] == 5
 
 
 @pytest.mark.parametrize("field", ["pen", "shear_force"])

@@ -1,5 +1,6 @@
 """Per-step cost on YADE: the bare engine, and the engine + the kit's per-step work (the failure
-check on every intact bond, the signals, the snapshots every output_interval: what a run records),
+check on every intact bond, the signal tape, the snapshots every output_interval: what a run
+records, through the run's own loop yade_adapter.run_scene),
 through the fast path (yade_scripts/bond_view.py) and through the attribute path, in one process.
 CPU time (time.process_time), best of ``--repeat``; the load average is printed beside.
 Port-free: /usr/bin/python3 with YADE's python path (./shpb bench runs it).  Prints one JSON line.
@@ -53,27 +54,15 @@ def main(argv=None):
         os.environ[BV.ENV] = reader
         t = time.process_time()
         sc = Y.Scene(m, dt)
-        O.engines = [e for e in O.engines if e is not sc.runner]
         return sc, time.process_time() - t
 
     def kit_loop(sc):
-        """As the run's loop: step, check, signals every step, snapshot + energies every `every`."""
-        step = O.step
-        bodies = O.bodies
-        sig = {k: [0.0] * n for k in ("P1", "P2", "eps_i", "eps_t", "x1", "x2")}
-        for it in range(n):
-            step()
-            sc.check_bonds()
-            sig["eps_i"][it] = sc.link_force(sc.g_inc)
-            sig["eps_t"][it] = sc.link_force(sc.g_tr)
-            sig["P1"][it] = sc.face_force(sc.inc_face, -1.0)
-            sig["P2"][it] = sc.face_force(sc.tr_face, +1.0)
-            s1, s2 = bodies[sc.inc_face].state, bodies[sc.tr_face].state
-            sig["x1"][it] = s1.pos[0] - s1.vel[0] * dt
-            sig["x2"][it] = s2.pos[0] - s2.vel[0] * dt
-            if it % every == 0:
-                sc.grain_snapshot(dt)
-                sc.energies()
+        """The run's own loop (yade_adapter.run_scene) for n steps: step, criterion, signal tape,
+        snapshots + energies every `every` steps, the signals made at the end."""
+        r = Recording(m, dt)
+        r.n_steps = n
+        r.sig = {k: v[:n] for k, v in r.sig.items()}
+        Y.run_scene(sc, r)
         return len(sc.failures)
 
     timings = {"bare": [], "view": [], "attributes": []}
@@ -84,6 +73,7 @@ def main(argv=None):
             sc, scene_cpu[label] = scene("view" if label == "bare" else label)
             t = time.process_time()
             if label == "bare":
+                O.engines = [e for e in O.engines if e is not sc.runner]
                 O.run(n, True)
             else:
                 failures[label] = kit_loop(sc)

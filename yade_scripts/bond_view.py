@@ -12,7 +12,7 @@ objects with one numpy gather per step:
   ``inertia``) are found once per scene on *scratch* interactions (two sphere pairs in a YADE scene
   of their own, reset afterwards): sentinel overlaps, directions, forces and states are written
   through the attributes, and the only offset that holds a field's sentinel in both is the field's;
-* a read-only float64 numpy array spans the fields; per step ``np.take`` gathers every intact
+* a read-only float64 numpy array spans the fields; per step one indexed gather reads every intact
   bond's penetration depth and shear force, and tau^2 is formed in Eigen's summation order
   (x^2 + (y^2 + z^2)), checked against ``Vector3.squaredNorm`` and ``dot`` at start.
 
@@ -310,9 +310,11 @@ class ViewReader(AttributeReader):
         return self._read()
 
     def _read(self):
-        g = np.take(self._view, self._flat)
+        g = self._view[self._flat]        # (fancy indexing: a third of np.take's call cost)
         n = self._n
-        return g[:n], sq3(g[n:2 * n], g[2 * n:3 * n], g[3 * n:])
+        s = g[n:].reshape(3, n)
+        q = s * s
+        return g[:n], q[0] + (q[1] + q[2])   # = sq3(x, y, z), elementwise the same operations
 
     def validate(self):
         """Bitwise equality of the view's values and the attribute reads, every selected bond."""
@@ -320,8 +322,7 @@ class ViewReader(AttributeReader):
         if not self._n:
             return
         pen_v, tau2_v = self._read()
-        g = np.take(self._view, self._flat[self._n:])
-        s = g.reshape(3, self._n).T
+        s = self._view[self._flat[self._n:]].reshape(3, self._n).T
         pen_a, tau2_a = AttributeReader.read(self)
         sf_a = np.array([tuple(p.shearForce) for p in self._p], dtype=float).reshape(-1, 3)
         for name, a, b in (("penetrationDepth", pen_a, pen_v), ("shearForce", sf_a, s),
@@ -405,14 +406,52 @@ class Fields:
     def get(self, name, sel=None):
         """(n, width) array of the field of the objects ``sel`` (indices; default all)."""
         idx = self.index[name] if sel is None else self.index[name][sel]
-        return np.take(self.view, idx)
+        return self.view[idx]
 
 
 def seqsum(values, groups, n_groups):
     """Per group, 0.0 + v_1 + v_2 + ... in the order given (what a Python loop ``tot[g] += v``
-    gives, bit for bit: np.cumsum is sequential)."""
-    out = []
-    for g in range(n_groups):
-        v = values[groups == g]
-        out.append(float(np.cumsum(np.concatenate([[0.0], v]))[-1]))
-    return out
+    gives, bit for bit: np.cumsum is sequential).  One cumulative sum along the rows of a
+    (n_groups, longest + 1) table that holds each group's values in order after a leading 0.0, the
+    rest padded with 0.0 (adding +0.0 to a sum that starts at +0.0 changes no bit)."""
+    values = np.asarray(values, dtype=float)
+    groups = np.asarray(groups, dtype=np.int64)
+    count = np.bincount(groups, minlength=n_groups)[:n_groups]
+    table = np.zeros((n_groups, int(count.max(initial=0)) + 1))
+    if len(values):
+        order = np.argsort(groups, kind="stable")
+        g = groups[order]
+        start = np.concatenate([[0], np.cumsum(count)[:-1]])
+        table[g, np.arange(len(g)) - start[g] + 1] = values[order]
+    return np.cumsum(table, axis=1)[:, -1].tolist()
+
+
+class Window:
+    """One read-only float64 window over chosen fields of C++ objects of any classes, read by one
+    gather: ``spans`` = [(object, class name, byte offset from :func:`discover_offsets`, width in
+    doubles)], in the order the gather returns them (``w.view[w.index]``).  The objects are kept,
+    so their memory stays valid; each field's address is checked against the process's readable
+    memory and the class of its object against ``class name``."""
+
+    def __init__(self, spans):
+        self.objects = [s[0] for s in spans]
+        if not spans:
+            self.view, self.index = np.zeros(1), np.zeros(0, dtype=np.int64)
+            return
+        addr = []
+        for obj, cls, off, w in spans:
+            if type(obj).__name__ != cls:
+                raise LayoutError(f"an object is {type(obj).__name__} ({cls} expected)")
+            addr.append(address(obj) + int(off))
+        a = np.array(addr, dtype=np.int64)
+        w = np.array([s[3] for s in spans], dtype=np.int64)
+        if (a % 8).any():
+            raise LayoutError("a field is not 8-byte aligned: no float64 view")
+        if not _inside(readable_ranges(), a, a + 8 * w):
+            raise LayoutError("a field is not in readable memory")
+        lo, hi = int(a.min()), int((a + 8 * w).max())
+        if hi - lo > USER_SPACE:
+            raise LayoutError(f"the fields span {hi - lo} bytes of address space (at most {USER_SPACE} allowed)")
+        self.view = np.ctypeslib.as_array((ctypes.c_double * ((hi - lo) // 8)).from_address(lo))
+        self.view.flags.writeable = False
+        self.index = np.concatenate([(ai - lo) // 8 + np.arange(wi) for ai, wi in zip(a.tolist(), w.tolist())])

@@ -47,9 +47,7 @@ def _platen_scene(model: M.Model, glue: bool):
     dt = M.time_step(model)
     sc = Y.Scene(model, dt)
     keep = set(model.face_body) | set(int(g) for g in model.ids_grains)
-    for b in list(O.bodies):
-        if b.id not in keep:
-            O.bodies.erase(b.id)
+    sc.erase_bodies([b.id for b in O.bodies if b.id not in keep])
     left, right = model.face_body
     for pl in (left, right):
         st = O.bodies[pl].state

@@ -33,15 +33,17 @@ from yade.wrapper import (Box, Bo1_Box_Aabb, Bo1_Sphere_Aabb, CohFrictMat, Force
 from yade.minieigenHP import Vector3
 
 try:
-    from . import bond_view
+    from . import bond_view, signal_tape
 except ImportError:   # imported as a top-level module (yade_scripts on sys.path)
     import bond_view
+    import signal_tape
 from shpbkit import model as M
 from shpbkit.criterion import envelope, failure_mode, violated
 from shpbkit.engines.base import user_command
 from shpbkit.recording import Recording
 
 BIG = 1e30  # adhesion [N] of bonds that the engine must never break by itself
+_count = np.count_nonzero   # (bad.any() costs several times more on a few hundred bonds)
 _X, _Y, _Z = operator.itemgetter(0), operator.itemgetter(1), operator.itemgetter(2)
 _ID1, _ID2 = operator.attrgetter("id1"), operator.attrgetter("id2")
 _ORI, _ANGLE_AXIS = operator.attrgetter("ori"), operator.methodcaller("toAngleAxis")
@@ -123,6 +125,8 @@ class Scene:
                 self.links.append(self.bond(i, j, kn, ks, 0.0))
             elif kd in (M.BOND_AB, M.BOND_BD):
                 self.bonds.append(self.bond(i, j, kn, ks, p.mu_grain))
+        self._link_of = {(min(I_.id1, I_.id2), max(I_.id1, I_.id2)): I_ for I_ in self.links}
+        self.face_damping = (0.0, 0.0)   # x force of the contact dashpots on the two faces this step [N]
         self.St = [float(s_) for s_ in model.inter_St[model.bond_index]]
         self.alive = [True] * len(self.bonds)
         self.bm = model.bm
@@ -157,6 +161,7 @@ class Scene:
                                                    f"through attributes (same numbers, slower)")
         self._energy_calls = 0
         self._snapshot_calls = 0
+        self._prev_calls = 0
 
     @staticmethod
     def bond(i, j, kn, ks, tan_phi):
@@ -187,7 +192,7 @@ class Scene:
         pen, tau2 = self.reader.read()
         N = self._kn * (self._unp - pen)
         bad = violated(N, tau2, self._s, self._env)
-        if bad.any():
+        if _count(bad):
             t = O.time
             for j in np.flatnonzero(bad):
                 self.fail(int(self._idx[j]), float(N[j]), math.sqrt(tau2[j]), t)
@@ -249,6 +254,7 @@ class Scene:
                 O.forces.addT(g, tq)
                 self.damping_work += (-f.dot(st.vel) - tq.dot(st.angVel)) * dt
         if p.beta > 0:
+            fd = {self.inc_face: 0.0, self.tr_face: 0.0}
             for I_ in O.interactions:
                 if not I_.isReal:
                     continue
@@ -267,9 +273,26 @@ class Scene:
                 f = nrm * (p.beta * I_.phys.kn * vn) + vt * (p.beta * I_.phys.ks)
                 O.forces.addF(i, f)
                 O.forces.addF(j, -f)
+                if i in fd:
+                    fd[i] += f[0]
+                if j in fd:
+                    fd[j] -= f[0]
                 O.forces.addT(i, (c - si.pos).cross(f))
                 O.forces.addT(j, (c - sj.pos).cross(-f))
                 self.damping_work += f.dot(dv) * dt
+            self.face_damping = (fd[self.inc_face], fd[self.tr_face])
+
+    def link_between(self, i, j):
+        """The bar link between elements i and j (a LayoutError if they are not linked)."""
+        try:
+            return self._link_of[(min(i, j), max(i, j))]
+        except KeyError:
+            raise bond_view.LayoutError(f"bodies {i} and {j} are not joined by a bar link") from None
+
+    def face_link(self, face):
+        """The bar link of a face element to the rest of its bar."""
+        inc, tr = self.m.ids_incident, self.m.ids_transmitted
+        return self.link_between(int(inc[-2]), face) if face == self.inc_face else self.link_between(face, int(tr[1]))
 
     def link_force(self, pair):
         """Tension-positive normal force of a bar link [N]."""
@@ -299,80 +322,111 @@ class Scene:
                 tot -= ph.normalForce[0] + ph.shearForce[0]
         return sign * tot
 
-    SNAPSHOT_CHECK_EVERY = 50   # grain_snapshot() calls between two bitwise checks of the fast path
+    # ---- the state one step before a snapshot -------------------------------------------------
+    PREV_CHECK_EVERY = 100     # prev_velocities() calls between two bitwise checks of the fast path
 
-    def grain_snapshot(self, dt):
-        """The grains' state at the whole step, read just after YADE's step N: positions
-        x(N) = x(N+1) - v(N+1/2) dt, velocities v(N) = v(N+1/2) - F(N) dt/(2m) and rotations
-        phi(N) = phi(N+1) - w(N+1/2) dt, as arrays (G, 2), (G, 2), (G,) in the model's grain order.
-        From the state view when there is one (checked bit for bit against the attribute path at
-        the first and every SNAPSHOT_CHECK_EVERY-th call), else through attributes."""
+    def prev_velocities(self):
+        """Every body's velocity and angular velocity now, as an (n_bodies, 6) array: read just after
+        YADE's step N-1 (or before the first step) it is v(N-1/2), w(N-1/2), which the snapshot after
+        step N uses (whole-step velocities, kinetic energy).  From the state view when there is one
+        (the first and every PREV_CHECK_EVERY-th call checked bit for bit against the attributes)."""
         if not self._views_valid():
-            return self._grain_snapshot_attributes(dt)
+            return self._prev_attributes()
+        self._prev_calls += 1
+        sv = self._views["states"]
+        fast = sv.view[self._views["vel6"]]
+        if self._prev_calls % self.PREV_CHECK_EVERY == 1:
+            ref = self._prev_attributes()
+            if not np.array_equal(ref.view(np.int64), fast.view(np.int64)):
+                raise bond_view.BondViewMismatch(
+                    f"state view: velocities differ from the attribute path's (call {self._prev_calls}); "
+                    f"set {bond_view.ENV}=attributes")
+        return fast
+
+    def _prev_attributes(self):
+        bodies = O.bodies
+        out = np.zeros((len(self.m.kind), 6))
+        for b in range(len(self.m.kind)):
+            body = bodies[b]
+            if body is not None:
+                st = body.state
+                out[b, :3] = tuple(st.vel)
+                out[b, 3:] = tuple(st.angVel)
+        return out
+
+    # ---- snapshots ------------------------------------------------------------------------------
+    SNAPSHOT_CHECK_EVERY = 100   # grain_snapshot() calls between two bitwise checks of the fast path
+
+    def grain_snapshot(self, dt, prev):
+        """The grains' state at the whole step, read just after YADE's step N: positions
+        x(N) = x(N+1) - v(N+1/2) dt, velocities v(N) = (v(N-1/2) + v(N+1/2))/2 (``prev``: the
+        :meth:`prev_velocities` read after step N-1) and rotations phi(N) = phi(N+1) - w(N+1/2) dt,
+        as arrays (G, 2), (G, 2), (G,) in the model's grain order.  From the state view when there
+        is one (checked bit for bit against the attribute path at the first and every
+        SNAPSHOT_CHECK_EVERY-th call), else through attributes."""
+        if not self._views_valid():
+            return self._grain_snapshot_attributes(dt, prev)
         self._snapshot_calls += 1
-        fast = self._grain_snapshot_view(dt)
+        fast = self._grain_snapshot_view(dt, prev)
         if self._snapshot_calls % self.SNAPSHOT_CHECK_EVERY == 1:
-            for name, a, b in zip(("position", "velocity", "rotation"), self._grain_snapshot_attributes(dt), fast):
+            for name, a, b in zip(("position", "velocity", "rotation"), self._grain_snapshot_attributes(dt, prev), fast):
                 if not np.array_equal(a.view(np.int64), b.view(np.int64)):
                     raise bond_view.BondViewMismatch(
                         f"state view: grain {name} differs from the attribute path's (call {self._snapshot_calls}); "
                         f"set {bond_view.ENV}=attributes")
         return fast
 
-    def _grain_snapshot_view(self, dt):
+    def _grain_snapshot_view(self, dt, prev):
         V = self._views
         g = V["grain"]
         sv = V["states"]
-        pos, vel, m = sv.get("pos", g), sv.get("vel", g), sv.get("mass", g)[:, 0]
+        pos, vel = sv.get("pos", g), sv.get("vel", g)
         w = sv.get("angVel", g)[:, 2]
-        forces = O.forces
-        fl = list(map(forces.f, g.tolist()))
+        v0 = prev[g]
         n = len(g)
-        fx = np.fromiter(map(_X, fl), float, n)
-        fy = np.fromiter(map(_Y, fl), float, n)
         P = np.empty((n, 2))
         Vel = np.empty((n, 2))
         P[:, 0] = pos[:, 0] - vel[:, 0] * dt
         P[:, 1] = pos[:, 1] - vel[:, 1] * dt
-        Vel[:, 0] = vel[:, 0] - fx * dt / (2 * m)
-        Vel[:, 1] = vel[:, 1] - fy * dt / (2 * m)
+        Vel[:, 0] = 0.5 * (v0[:, 0] + vel[:, 0])
+        Vel[:, 1] = 0.5 * (v0[:, 1] + vel[:, 1])
         states = V["grain_states"]
         aa = list(map(_ANGLE_AXIS, map(_ORI, states)))
         ang = np.fromiter(map(_X, aa), float, n)
         axz = np.fromiter((a[1][2] for a in aa), float, n)
         return P, Vel, ang * axz - w * dt
 
-    def _grain_snapshot_attributes(self, dt):
-        bodies, forces = O.bodies, O.forces
+    def _grain_snapshot_attributes(self, dt, prev):
+        bodies = O.bodies
         G = len(self.grains)
         P, Vel, R = np.empty((G, 2)), np.empty((G, 2)), np.empty(G)
         for n_, g in enumerate(self.grains):
             st = bodies[g].state
-            v, f = st.vel, forces.f(g)
+            v, v0 = st.vel, prev[g]
             P[n_] = (st.pos[0] - v[0] * dt, st.pos[1] - v[1] * dt)
-            Vel[n_] = (v[0] - f[0] * dt / (2 * st.mass), v[1] - f[1] * dt / (2 * st.mass))
+            Vel[n_] = (0.5 * (v0[0] + v[0]), 0.5 * (v0[1] + v[1]))
             ang, ax = st.ori.toAngleAxis()
             R[n_] = ang * ax[2] - st.angVel[2] * dt
         return P, Vel, R
 
     # ---- energies -------------------------------------------------------------------------------
-    ENERGY_CHECK_EVERY = 50   # energies() calls between two bitwise checks of the fast path
+    ENERGY_CHECK_EVERY = 100   # energies() calls between two bitwise checks of the fast path
 
-    def energies(self):
-        """Energies at the whole step N, read just after YADE's step N (forces F(N) still in
-        O.forces, velocities at N+1/2).  Kinetic energy is 1/2 m v(N-1/2).v(N+1/2): with the
-        potential energy at x(N) this is the quantity the leapfrog scheme conserves exactly for
-        linear springs.
+    def energies(self, prev):
+        """Energies at the whole step N, read just after YADE's step N (velocities at N+1/2; ``prev``:
+        v(N-1/2), w(N-1/2) from :meth:`prev_velocities` after step N-1).  Kinetic energy is
+        1/2 m v(N-1/2).v(N+1/2): with the potential energy at x(N) this is the quantity the leapfrog
+        scheme conserves exactly for linear springs.
 
         With the memory views (yade_scripts/bond_view.py) the same sums in the same order from
         numpy arrays; the first call and every ENERGY_CHECK_EVERY-th are checked bit for bit against
         the attribute path (:meth:`_energies_attributes`), a difference stops the run."""
         if not self._views_valid():
-            return self._energies_attributes()
+            return self._energies_attributes(prev)
         self._energy_calls += 1
-        fast = self._energies_view()
+        fast = self._energies_view(prev)
         if self._energy_calls % self.ENERGY_CHECK_EVERY == 1:
-            ref = self._energies_attributes()
+            ref = self._energies_attributes(prev)
             bad = [k for k in ref if np.float64(ref[k]).view(np.int64) != np.float64(fast[k]).view(np.int64)]
             if bad:
                 raise bond_view.BondViewMismatch(
@@ -381,9 +435,17 @@ class Scene:
         return fast
 
     def _views_valid(self):
-        """The views stand for the scene as built: every body still there (calibrate_lattice erases
-        the bars; len(O.bodies) does not count erasures, iterating does)."""
-        return self._views is not None and sum(1 for _ in O.bodies) == self._nb
+        """The views stand for the scene as built: no body erased through :meth:`erase_bodies`
+        (calibrate_lattice erases the bars).  A body erased behind the scene's back is caught by the
+        bitwise checks against the attribute path (the attribute path skips it, the view does not)."""
+        return self._views is not None
+
+    def erase_bodies(self, ids):
+        """Erase bodies from the scene (the bar elements, for a test between platens): the memory
+        views no longer stand for it, energies and snapshots go through attributes."""
+        for b in ids:
+            O.bodies.erase(int(b))
+        self._views = None
 
     def _make_views(self, off):
         nb = len(self.m.kind)
@@ -399,38 +461,30 @@ class Scene:
         grain = np.array(self.grains, dtype=np.int64)
         return {"states": sv, "phys": pv, "codes": code[order], "slots": order, "n_links": len(self.links),
                 "part": part, "grain": grain, "other": np.flatnonzero(part != M.GRAIN),
-                "grain_states": [states[b] for b in grain.tolist()]}
+                "grain_states": [states[b] for b in grain.tolist()],
+                "mass": sv.get("mass")[:, 0].copy(), "I2": sv.get("inertia")[:, 2].copy(),
+                "vel6": np.hstack([sv.index["vel"], sv.index["angVel"]])}
 
-    def _energies_view(self):
+    def _energies_view(self, prev):
         V = self._views
-        dt = O.dt
-        forces = O.forces
         nb = self._nb
         part, gi, oi = V["part"], V["grain"], V["other"]
         sv = V["states"]
         vel = sv.get("vel")
-        m = sv.get("mass")[:, 0]
-        I2 = sv.get("inertia")[:, 2]
+        m, I2 = V["mass"], V["I2"]
         w1 = sv.get("angVel")[:, 2]
-        fl = list(map(forces.f, range(nb)))
-        fx = np.fromiter(map(_X, fl), float, nb)
-        fy = np.fromiter(map(_Y, fl), float, nb)
         e = np.empty(nb)
-        # grains: 1/2 m v0.v1 + 1/2 I w0 w1, v0 = v1 - (fx, fy, 0) dt/m, w0 = w1 - tz dt/I
+        # grains: 1/2 m v0.v1 + 1/2 I w0 w1
         g = gi
-        c = dt / m[g]
-        v1x, v1y, v1z = vel[g, 0], vel[g, 1], vel[g, 2]
-        v0x, v0y, v0z = v1x - fx[g] * c, v1y - fy[g] * c, v1z - 0.0 * c
-        tz = np.fromiter(map(_Z, map(forces.t, g.tolist())), float, len(g))
-        w0 = w1[g] - tz * dt / I2[g]
-        e[g] = 0.5 * m[g] * bond_view.dot3((v0x, v0y, v0z), (v1x, v1y, v1z)) + 0.5 * I2[g] * w0 * w1[g]
+        v0 = prev[g]
+        e[g] = 0.5 * m[g] * bond_view.dot3((v0[:, 0], v0[:, 1], v0[:, 2]), (vel[g, 0], vel[g, 1], vel[g, 2])) \
+            + 0.5 * I2[g] * v0[:, 5] * w1[g]
         # bar and striker elements: x only
         o = oi
-        vx = vel[o, 0]
-        e[o] = 0.5 * m[o] * vx * (vx - fx[o] * dt / m[o])
+        e[o] = 0.5 * m[o] * vel[o, 0] * prev[o, 0]
         kin = bond_view.seqsum(e, part, 4)
         # elastic energy of every real interaction, in the container's order
-        reals = [I_ for I_ in O.interactions if I_.isReal]
+        reals = O.interactions.all(True)
         n = len(reals)
         id1 = np.fromiter(map(_ID1, reals), np.int64, n)
         id2 = np.fromiter(map(_ID2, reals), np.int64, n)
@@ -466,22 +520,17 @@ class Scene:
                 "elastic_contacts": el[4], "friction_work": self.law.plasticDissipation(),
                 "damping_work": self.damping_work, "bond_failure_loss": self.failure_loss}
 
-    def _energies_attributes(self):
+    def _energies_attributes(self, prev):
         """energies() through attribute reads (the reference path)."""
         kin = [0.0] * 4
-        dt = O.dt
-        forces = O.forces
         for b in O.bodies:
             st = b.state
             v1 = st.vel
+            v0 = prev[b.id]
             if self.part[b.id] == M.GRAIN:
-                f = forces.f(b.id)
-                v0 = v1 - Vector3(f[0], f[1], 0) * (dt / st.mass)
-                w1 = st.angVel[2]
-                w0 = w1 - forces.t(b.id)[2] * dt / st.inertia[2]
-                e = 0.5 * st.mass * v0.dot(v1) + 0.5 * st.inertia[2] * w0 * w1
+                e = 0.5 * st.mass * Vector3(v0[0], v0[1], v0[2]).dot(v1) + 0.5 * st.inertia[2] * v0[5] * st.angVel[2]
             else:
-                e = 0.5 * st.mass * v1[0] * (v1[0] - forces.f(b.id)[0] * dt / st.mass)
+                e = 0.5 * st.mass * v1[0] * v0[0]
             kin[self.part[b.id]] += e
         el = {"striker": 0.0, "incident": 0.0, "transmitted": 0.0, "specimen": 0.0, "contacts": 0.0}
         names = ("striker", "incident", "transmitted")
@@ -516,59 +565,35 @@ def _print(line: str):
 
 def simulate(model: M.Model, rec: Recording, options=None, emit=_print) -> dict:
     """Build the YADE scene of ``model`` and advance it ``rec.n_steps`` steps of ``rec.dt``,
-    filling ``rec``; returns YADE's own /run attributes."""
+    filling ``rec`` (:func:`run_scene`); returns YADE's own /run attributes."""
+    return run_scene(Scene(model, rec.dt), rec)
+
+
+def run_scene(sc: "Scene", rec: Recording) -> dict:
+    """Advance a built scene ``rec.n_steps`` steps, filling ``rec``.
+
+    Per step (after YADE's step ``it``: forces of step it, positions x(it+1), velocities
+    v(it+1/2)): the criterion on every intact bond, one row of the signal tape
+    (yade_scripts/signal_tape.py: the signals are made of it at the end); every ``rec.every``
+    steps a snapshot (grains at the whole step, which bonds are intact, energies), which uses the
+    velocities read one step before it, v(it-1/2)."""
+    model = sc.m
     p = model.params
     dt = rec.dt
-    sc = Scene(model, dt)
     nsteps, every = rec.n_steps, rec.every
-    sig = rec.sig
     snap_t, gpos, gvel, grot, intact = rec.snap_t, rec.grain_position, rec.grain_velocity, rec.grain_rotation, \
         rec.bond_intact
     energy = rec.energy
     rec.failures = sc.failures
-    a2 = model.element_length / 2
     has_specimen = p.specimen != "none"   # a lattice or a packing between the bars
     damp = p.alpha > 0 or p.beta > 0
-    EF = p.bar_EF
-    bodies = O.bodies
     grains = sc.grains
-    gauge_i = [bodies[b].state for b in sc.g_inc]
-    gauge_t = [bodies[b].state for b in sc.g_tr]
-    forces = O.forces
-
-    def whole_step_vx(states, ids):
-        """Mean x velocity of a link's two elements at the whole step: v(it) = v(it+1/2) - F(it) dt/(2m)."""
-        return 0.5 * sum(st.vel[0] - forces.f(b)[0] * dt / (2 * st.mass) for st, b in zip(states, ids))
-
-    def record(it):
-        """After YADE's step `it`: forces of step it, positions x(it+1), velocities v(it+1/2);
-        positions are recorded at x(it) = x(it+1) - v(it+1/2) dt, grain velocities at the whole
-        step, v(it) = v(it+1/2) - F(it) dt/(2m)."""
-        if has_specimen:
-            sc.check_bonds()
-        sig["time"][it] = it * dt
-        sig["eps_i"][it] = sc.link_force(sc.g_inc) / EF
-        sig["eps_t"][it] = sc.link_force(sc.g_tr) / EF
-        sig["v_i"][it] = whole_step_vx(gauge_i, sc.g_inc)
-        sig["v_t"][it] = whole_step_vx(gauge_t, sc.g_tr)
-        if has_specimen:
-            sig["P1"][it] = sc.face_force(sc.inc_face, -1.0)
-            sig["P2"][it] = sc.face_force(sc.tr_face, +1.0)
-        else:
-            f = -sc.link_force((sc.inc_face, sc.tr_face))
-            sig["P1"][it] = sig["P2"][it] = f
-        s1, s2 = bodies[sc.inc_face].state, bodies[sc.tr_face].state
-        sig["x1"][it] = s1.pos[0] - s1.vel[0] * dt + a2
-        sig["x2"][it] = s2.pos[0] - s2.vel[0] * dt - a2
-        if it % every == 0:
-            k = it // every
-            snap_t[k] = it * dt
-            if len(grains):
-                gpos[k], gvel[k], grot[k] = sc.grain_snapshot(dt)
-            intact[k] = sc.alive
-            for name, v in sc.energies().items():
-                energy[name][k] = v
-        rec.tick(it)
+    tape = signal_tape.make_tape(sc, nsteps)
+    check = sc.check_bonds if has_specimen else (lambda: None)
+    record = tape.record
+    tick = rec.tick
+    before = every - 1                      # the step before a snapshot: v(it-1/2) is read after it
+    prev = sc.prev_velocities()             # v(-1/2): the initial velocities, for the snapshot of step 0
 
     # The recorder runs from Python between YADE's steps (cheaper than a PyRunner, and the same
     # forces: it sees step N's interaction forces, and a bond it breaks is cohesionless from step
@@ -583,12 +608,26 @@ def simulate(model: M.Model, rec: Recording, options=None, emit=_print) -> dict:
     try:
         for it in range(nsteps):
             step()
+            check()
             record(it)
+            k, r = divmod(it, every)
+            if r == 0:
+                snap_t[k] = it * dt
+                if len(grains):
+                    gpos[k], gvel[k], grot[k] = sc.grain_snapshot(dt, prev)
+                intact[k] = sc.alive
+                for name, v in sc.energies(prev).items():
+                    energy[name][k] = v
+            if r == before:
+                prev = sc.prev_velocities()
+            tick(it)
     finally:
         builtins._shpb_step = lambda: None
+    bodies = O.bodies
+    masses = [bodies[b].state.mass for b in list(sc.g_inc) + list(sc.g_tr)]
+    signal_tape.signals(tape.primitives(), rec.sig, dt, masses, p.bar_EF, model.element_length / 2)
     return dict(integrator="YADE NewtonIntegrator (leapfrog), damping=0",
                 contact_law="Law2_ScGeom6D_CohFrictPhys_CohesionMoment + kit parabolic criterion")
-
 
 def read_table_row(table_line=None):
     """``utils.readParamsFromTable`` with every model parameter's default (plus the engine knobs

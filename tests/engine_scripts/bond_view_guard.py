@@ -34,9 +34,21 @@ sc = Y.Scene(m, dt)
 out["kind"] = sc.reader.kind
 out["offsets"] = sc.reader.offsets
 O.engines = [e for e in O.engines if e is not sc.runner]
-for _ in range(1600):          # the wave reaches the specimen and bonds break (the set changes)
+import signal_tape as ST  # noqa: E402
+tape, ref_tape = ST.make_tape(sc, 1600), ST.AttributeTape(sc, 1600)
+out["tape_kind"] = tape.kind
+prev = sc.prev_velocities()
+for it in range(1600):          # the wave reaches the specimen and bonds break (the set changes)
     O.step()
     sc.check_bonds()
+    tape.record(it)
+    ref_tape.record(it)
+    if it == 1598:
+        prev = sc.prev_velocities()
+pv, pa = tape.primitives(), ref_tape.primitives()
+out["tape_equal"] = bool(np.array_equal(pv.view(np.int64), pa.view(np.int64)))
+out["tape_checks"] = tape.checks
+out["tape_nonzero"] = {k: int(np.count_nonzero(pa[:, n])) for k, n in ST.COL.items()}
 pen_v, tau2_v = sc.reader.read()
 pen_a, tau2_a = BV.AttributeReader.read(sc.reader)
 out["reads_equal"] = bool(np.array_equal(pen_v, pen_a) and np.array_equal(tau2_v, tau2_a))
@@ -45,11 +57,12 @@ out["failures"] = len(sc.failures)
 out["periodic_checks"] = sc.reader.checks
 out["nonzero_shear"] = int((tau2_a > 0).sum())
 # energies and grain snapshots: the view's arrays are the attribute path's, bit for bit
-ev, ea = sc._energies_view(), sc._energies_attributes()
+ev, ea = sc._energies_view(prev), sc._energies_attributes(prev)
+out["prev_equal"] = bool(np.array_equal(sc.prev_velocities().view(np.int64), sc._prev_attributes().view(np.int64)))
 out["energies_equal"] = sorted(ev) == sorted(ea) and all(
     np.float64(ev[k]).view(np.int64) == np.float64(ea[k]).view(np.int64) for k in ea)
 out["energy_terms_nonzero"] = sum(1 for k in ea if ea[k] != 0)
-sv, sa = sc._grain_snapshot_view(dt), sc._grain_snapshot_attributes(dt)
+sv, sa = sc._grain_snapshot_view(dt, prev), sc._grain_snapshot_attributes(dt, prev)
 out["snapshot_equal"] = all(np.array_equal(a.view(np.int64), b.view(np.int64)) for a, b in zip(sv, sa))
 out["rotation_nonzero"] = int((sa[2] != 0).sum())
 
@@ -85,6 +98,22 @@ try:
 except BV.BondViewMismatch as e:
     out["midrun"] = str(e)
     out["midrun_step"] = i + 1
+
+# the signal tape read wrong during the run: from step 3 on, the incident face's x position is
+# read from the next double (its y: 0), the first periodic check (step 5) must stop the run
+tape4 = ST.make_tape(sc3, 40)
+tape4.check_every = 5
+try:
+    for i in range(40):
+        O.step()
+        if i == 3:
+            tape4._index = tape4._index.copy()
+            tape4._index[16] += 1
+        tape4.record(i)
+    out["tape_midrun"] = "no error"
+except BV.BondViewMismatch as e:
+    out["tape_midrun"] = str(e)
+    out["tape_midrun_step"] = i
 
 # the summation order of |v|^2 is checked
 sq = BV.sq3

@@ -26,9 +26,7 @@ i, j = (int(v) for v in model.inter_pairs[model.bond_index[BOND]])
 
 def setup():
     sc = Y.Scene(model, M.time_step(model))
-    for b in list(O.bodies):
-        if b.id not in (i, j):
-            O.bodies.erase(b.id)
+    sc.erase_bodies([b.id for b in O.bodies if b.id not in (i, j)])
     for b in (i, j):
         O.bodies[b].state.blockedDOFs = "xyzXYZ"
         O.bodies[b].state.vel = Vector3(0, 0, 0)
