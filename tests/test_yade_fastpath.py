@@ -68,6 +68,10 @@ def test_group_sums_are_the_python_loops_bit_for_bit():
         assert np.array_equal(np.array(ref).view(np.int64), np.array(got).view(np.int64)), trial
     assert BV.seqsum([1e16, 1.0, 1.0], [0, 0, 0], 1) == [1e16]        # sequential, not pairwise
     assert BV.seqsum([], [], 3) == [0.0, 0.0, 0.0]
+    g = rng.integers(0, 4, 500)
+    v = rng.standard_normal(500) * 10.0 ** rng.integers(-10, 5, 500)
+    fixed = BV.GroupSums(g, 4)                    # the same sums with the layout made once
+    assert np.array_equal(np.array(fixed(v)).view(np.int64), np.array(BV.seqsum(v, g, 4)).view(np.int64))
 
 
 def test_memory_outside_the_process_is_refused():
@@ -97,6 +101,13 @@ def test_energies_and_grain_snapshots_from_the_view_are_the_attribute_paths(guar
     assert guard["prev_equal"]
     assert guard["energies_equal"] and guard["energy_terms_nonzero"] >= 8
     assert guard["snapshot_equal"] and guard["rotation_nonzero"] > 10
+
+
+def test_rotations_from_the_quaternion_view_are_eigens_angle_axis(guard):
+    """Eigen's AngleAxis(quaternion) replayed in numpy: the same bits as toAngleAxis on ~20000
+    random quaternions (rotation axes anywhere, w of both signs, |vec| from 1e-15 to 10)."""
+    assert guard["rotation_replay_equal"]
+    assert guard["rotation_replay_n"] > 14000 and guard["rotation_replay_negative_w"] > 5000
 
 
 def test_signal_tape_from_the_view_is_the_attribute_paths_every_step(guard):

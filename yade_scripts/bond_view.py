@@ -136,9 +136,9 @@ def discover_offsets():
     """Byte offsets of the fields read by the view, on scratch interactions in a scene of their own
     (scene 0, the caller's, is not touched; call it after O.reset() and before building).  Returns
     {'pen', 'normal' (ScGeom6D), 'normal_force', 'shear_force', 'kn', 'ks' (CohFrictPhys), 'pos',
-    'vel', 'angVel', 'mass', 'inertia' (State)}."""
+    'vel', 'angVel', 'mass', 'inertia', 'ori' (State; the quaternion as Eigen stores it: x, y, z, w)}."""
     from yade import O, utils
-    from yade.minieigenHP import Vector3
+    from yade.minieigenHP import Quaternion, Vector3
     from yade.wrapper import (Bo1_Sphere_Aabb, CohFrictMat, ForceResetter, Ig2_Sphere_Sphere_ScGeom6D,
                               InsertionSortCollider, InteractionLoop, Ip2_CohFrictMat_CohFrictMat_CohFrictPhys,
                               Law2_ScGeom6D_CohFrictPhys_CohesionMoment)
@@ -151,7 +151,7 @@ def discover_offsets():
                                      [Law2_ScGeom6D_CohFrictPhys_CohesionMoment()])]
         mat = O.materials.append(CohFrictMat(young=1e7, poisson=0.5, density=1000.0, isCohesive=True))
         gw, pw, sw, pens, normals, nfs, sfs, kns, kss = [], [], [], [], [], [], [], [], []
-        st_vals = {"pos": [], "vel": [], "angVel": [], "mass": [], "inertia": []}
+        st_vals = {"pos": [], "vel": [], "angVel": [], "mass": [], "inertia": [], "ori": []}
         # two scratch pairs with sentinel overlaps and directions, and sentinel forces
         for n_, (ov, ang, nf, sf) in enumerate((
                 (0.0123456789, 0.3141592653, (1.1e3, -2.2e3, 3.3e3), (-4.4e3, 5.5e3, -6.6e3)),
@@ -174,11 +174,12 @@ def discover_offsets():
             st.mass = 0.777 + n_
             st.inertia = Vector3(0.888, 0.999 + n_, 1.111)
             st.pos = Vector3(1.2121 + n_, 3.4343, -5.6565)
+            st.ori = Quaternion(0.5 + 0.1 * n_, -0.4321, 0.1234 + n_, 0.8765)   # w, x, y, z (not normalised)
             ranges = readable_ranges()
             sw.append(_words(address(st), ranges))
             for name in st_vals:
                 v = getattr(st, name)
-                st_vals[name].append([v] if isinstance(v, float) else list(v))
+                st_vals[name].append([v] if isinstance(v, float) else [v[i] for i in range(len(v))])
             kns.append([ph.kn])
             kss.append([ph.ks])
             gw.append(_words(address(g), ranges))
@@ -407,6 +408,25 @@ class Fields:
         """(n, width) array of the field of the objects ``sel`` (indices; default all)."""
         idx = self.index[name] if sel is None else self.index[name][sel]
         return self.view[idx]
+
+
+class GroupSums:
+    """:func:`seqsum` for groups that do not change (the bodies' parts): the table's layout is
+    made once, a call is one scatter and one cumulative sum."""
+
+    def __init__(self, groups, n_groups):
+        groups = np.asarray(groups, dtype=np.int64)
+        count = np.bincount(groups, minlength=n_groups)[:n_groups]
+        self.shape = (n_groups, int(count.max(initial=0)) + 1)
+        order = np.argsort(groups, kind="stable")
+        g = groups[order]
+        start = np.concatenate([[0], np.cumsum(count)[:-1]])
+        self.order, self.rows, self.cols = order, g, np.arange(len(g)) - start[g] + 1
+
+    def __call__(self, values):
+        table = np.zeros(self.shape)
+        table[self.rows, self.cols] = values[self.order]
+        return np.cumsum(table, axis=1)[:, -1].tolist()
 
 
 def seqsum(values, groups, n_groups):

@@ -390,11 +390,28 @@ class Scene:
         P[:, 1] = pos[:, 1] - vel[:, 1] * dt
         Vel[:, 0] = 0.5 * (v0[:, 0] + vel[:, 0])
         Vel[:, 1] = 0.5 * (v0[:, 1] + vel[:, 1])
-        states = V["grain_states"]
-        aa = list(map(_ANGLE_AXIS, map(_ORI, states)))
-        ang = np.fromiter(map(_X, aa), float, n)
-        axz = np.fromiter((a[1][2] for a in aa), float, n)
-        return P, Vel, ang * axz - w * dt
+        return P, Vel, self._rotation_view(sv.get("ori", g), w, dt)
+
+    _EPS = float(np.finfo(float).eps)
+
+    def _rotation_view(self, q, w, dt):
+        """phi(N) = angle * axis_z - w dt of each grain from its orientation quaternion (x, y, z, w
+        as Eigen stores it), as Eigen's AngleAxis(quaternion) makes it: n = |(x, y, z)|,
+        angle = 2 atan2(n, |w|), axis = (x, y, z)/n, negated if w < 0.  Grains with n below the
+        machine epsilon (Eigen switches to stableNorm there), or n = 0, go through toAngleAxis."""
+        x, y, z, qw = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        n = np.sqrt(x * x + (y * y + z * z))
+        small = n < self._EPS
+        safe = np.where(small, 1.0, n)
+        ang = 2.0 * np.arctan2(n, np.abs(qw))
+        axz = np.where(qw < 0, -z / safe, z / safe)
+        phi = ang * axz
+        if small.any():
+            states = self._views["grain_states"]
+            for k in np.flatnonzero(small).tolist():
+                a, ax = states[k].ori.toAngleAxis()
+                phi[k] = a * ax[2]
+        return phi - w * dt
 
     def _grain_snapshot_attributes(self, dt, prev):
         bodies = O.bodies
@@ -451,7 +468,7 @@ class Scene:
         nb = len(self.m.kind)
         self._nb = nb
         states = [O.bodies[b].state for b in range(nb)]
-        sv = bond_view.Fields(states, "State", {"pos": 3, "vel": 3, "angVel": 3, "mass": 1, "inertia": 3}, off)
+        sv = bond_view.Fields(states, "State", {"pos": 3, "vel": 3, "angVel": 3, "mass": 1, "inertia": 3, "ori": 4}, off)
         inters = self.links + self.bonds
         pv = bond_view.Fields([I_.phys for I_ in inters], "CohFrictPhys",
                               {"normal_force": 3, "shear_force": 3, "kn": 1, "ks": 1}, off)
@@ -463,7 +480,8 @@ class Scene:
                 "part": part, "grain": grain, "other": np.flatnonzero(part != M.GRAIN),
                 "grain_states": [states[b] for b in grain.tolist()],
                 "mass": sv.get("mass")[:, 0].copy(), "I2": sv.get("inertia")[:, 2].copy(),
-                "vel6": np.hstack([sv.index["vel"], sv.index["angVel"]])}
+                "vel6": np.hstack([sv.index["vel"], sv.index["angVel"]]),
+                "kin_sums": bond_view.GroupSums(part, 4)}
 
     def _energies_view(self, prev):
         V = self._views
@@ -482,7 +500,7 @@ class Scene:
         # bar and striker elements: x only
         o = oi
         e[o] = 0.5 * m[o] * vel[o, 0] * prev[o, 0]
-        kin = bond_view.seqsum(e, part, 4)
+        kin = V["kin_sums"](e)
         # elastic energy of every real interaction, in the container's order
         reals = O.interactions.all(True)
         n = len(reals)

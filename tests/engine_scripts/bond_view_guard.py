@@ -66,6 +66,23 @@ sv, sa = sc._grain_snapshot_view(dt, prev), sc._grain_snapshot_attributes(dt, pr
 out["snapshot_equal"] = all(np.array_equal(a.view(np.int64), b.view(np.int64)) for a, b in zip(sv, sa))
 out["rotation_nonzero"] = int((sa[2] != 0).sum())
 
+# the rotation from quaternions (Eigen's AngleAxis replayed in numpy) on 20000 random unit and
+# non-unit quaternions, w of both signs, rotations from 1e-15 rad to pi
+from yade.minieigenHP import Quaternion  # noqa: E402
+rng = np.random.default_rng(7)
+qs = rng.standard_normal((20000, 4)) * np.where(rng.random((20000, 1)) < 0.5, 1.0, 10.0 ** rng.integers(-15, 0, (20000, 1)))
+qs[:, 3] = np.where(rng.random(20000) < 0.5, -1.0, 1.0) * rng.random(20000)
+qs[:, :3] *= 10.0 ** rng.integers(-15, 1, (20000, 1))
+qs = qs[np.sqrt((qs[:, :3] ** 2).sum(1)) > 1e-15]
+ref = []
+for x, y, z, w in qs.tolist():
+    a, ax = Quaternion(w, x, y, z).toAngleAxis()
+    ref.append(a * ax[2])
+got = sc._rotation_view(qs, np.zeros(len(qs)), 0.0)
+out["rotation_replay_equal"] = bool(np.array_equal(np.array(ref).view(np.int64), got.view(np.int64)))
+out["rotation_replay_n"] = len(qs)
+out["rotation_replay_negative_w"] = int((qs[:, 3] < 0).sum())
+
 # a wrong offset at start
 good = BV.discover_offsets
 for field in ("pen", "shear_force"):
