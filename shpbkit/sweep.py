@@ -249,16 +249,17 @@ _ENGINE_VERSION: Dict[str, Optional[str]] = {}
 def installed_engine_version(engine: str) -> Optional[str]:
     """The version string the installed engine writes into its result files (``engine_version``),
     or None when the kit cannot ask it without a run (then resume does not check it).  YADE: asked
-    once per process (``import yade.config`` in a child, ~1.4 s)."""
+    once per process (``import yade.config`` in a child, ~1 s)."""
     if engine in _ENGINE_VERSION:
         return _ENGINE_VERSION[engine]
     v = None
     if engine == "yade":
         import subprocess
-        from .engines import yade_pythonpath
-        try:
-            env = dict(os.environ, PYTHONPATH=yade_pythonpath())
-            r = subprocess.run(["/usr/bin/python3", "-c", "import yade.config; print('YADE ' + yade.config.version)"],
+        from .engines import ROOT, yade_pythonpath
+        try:   # (yade_scripts.quick_start: YADE imported without IPython, as in an engine process)
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join([yade_pythonpath(), ROOT]), PYTHONSAFEPATH="1")
+            r = subprocess.run(["/usr/bin/python3", "-c", "import yade_scripts.quick_start, yade.config; "
+                                "print('YADE ' + yade.config.version)"],
                                capture_output=True, text=True, timeout=60, env=env)
             lines = [x for x in r.stdout.splitlines() if x.startswith("YADE ")]
             v = lines[-1].strip() if r.returncode == 0 and lines else None

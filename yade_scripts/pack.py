@@ -21,6 +21,8 @@ import math
 import os
 import sys
 
+if "yade" not in sys.modules:   # (under the yade executable YADE is imported already)
+    import yade_scripts.quick_start  # noqa: F401  (YADE imported without IPython: see its docstring)
 import yade  # noqa: F401  (library mode: no port)
 import yade.config
 from yade import O, utils

@@ -23,6 +23,7 @@ import os
 
 import numpy as np
 
+import yade_scripts.quick_start  # noqa: F401  (YADE imported without IPython: see its docstring)
 import yade  # noqa: F401  (library mode: no network port is opened)
 from yade import O, utils
 from yade.wrapper import (Box, Bo1_Box_Aabb, Bo1_Sphere_Aabb, CohFrictMat, ForceResetter,
