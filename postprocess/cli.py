@@ -11,11 +11,10 @@ import json
 import os
 import sys
 
-from .lab.common import THRESHOLD_HELP
-from .waves import DEFAULT_FRACTION
-
 
 def _analysis_options(p: argparse.ArgumentParser, lab_options: bool = True) -> None:
+    from .lab.common import THRESHOLD_HELP      # (here, not at the top: ./shpb run needs only dispatch)
+    from .waves import DEFAULT_FRACTION
     g = p.add_argument_group("wave analysis")
     g.add_argument("--dispersion", default="auto", choices=["auto", "shift", "chain", "pochhammer"],
                    help="how gauge signals are carried to the faces: auto (chain dispersion for "

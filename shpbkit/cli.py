@@ -20,6 +20,10 @@ from . import params as P
 
 MODULES = ["shpbkit.cli", "postprocess.cli", "postprocess.lab", "shpbkit.calibrate", "shpbkit.sweep", "shpbkit.crosscheck",
            "shpbkit.bench", "shpbkit.reproduce", "shpbkit.resolution", "shpbkit.sensitivity"]
+# subcommands registered by this module: ``./shpb run ...`` builds only this module's parsers (the
+# others' imports are ~0.06 s of a run's start-up, docs/benchmarks.md); ``./shpb --help`` and every
+# other subcommand build them all
+OWN_COMMANDS = ("run", "params")
 
 
 def _progress_printer(quiet: bool):
@@ -57,17 +61,26 @@ def cmd_run(args) -> int:
         for f in ((stem + ".h5",) if args.seeds is not None else ()) + (stem + ".log",):
             check_target(f, "--out")
     from .model import check_work
-    note = check_work(p)          # a run the postprocessor could not read back is refused here
-    if note:
-        sys.stderr.write(note + "\n")
-    t0 = time.time()
-    desc = ", ".join(f"{k}={v}" for k, v in changed(p).items()) or "base case"
-    if args.seeds is None:
-        # run_case checks engine, options, parameters and dt before it writes or starts anything
-        run_case(p, out, engine=args.engine, options=options, on_line=_progress_printer(args.quiet),
-                 on_start=lambda: sys.stderr.write(f"running {args.engine}: {desc}\n"))
-        sys.stderr.write(f"\nwrote {out} ({time.time() - t0:.1f} s); see it with ./shpb summary {args.out}\n")
-        return 0
+    from .engines.launch import start_early, stop_group
+    # the engine process starts now and imports the engine while the model is checked here; it is
+    # stopped if a check refuses the run (run_case checks engine, options, parameters and dt
+    # before it writes anything or hands over the job)
+    early = start_early(p, out, engine=args.engine, options=options) if args.seeds is None else None
+    try:
+        note = check_work(p)          # a run the postprocessor could not read back is refused here
+        if note:
+            sys.stderr.write(note + "\n")
+        t0 = time.time()
+        desc = ", ".join(f"{k}={v}" for k, v in changed(p).items()) or "base case"
+        if args.seeds is None:
+            run_case(p, out, engine=args.engine, options=options, on_line=_progress_printer(args.quiet),
+                     on_start=lambda: sys.stderr.write(f"running {args.engine}: {desc}\n"), started=early)
+            sys.stderr.write(f"\nwrote {out} ({time.time() - t0:.1f} s); see it with ./shpb summary {args.out}\n")
+            return 0
+    except BaseException:
+        if early is not None:
+            stop_group(early)         # (a no-op once run_case has used or stopped it)
+        raise
     return run_ensemble(p, out, args, options, desc, t0)
 
 
@@ -128,11 +141,14 @@ def register(sub):
     q.set_defaults(func=cmd_params)
 
 
-def build_parser():
+def build_parser(argv=None):
+    """The command line's parser.  Given ``argv`` whose first word is one of :data:`OWN_COMMANDS`,
+    only this module's subcommands are registered (the parse of such a command line is the same)."""
     ap = argparse.ArgumentParser(prog="shpb", description="SHPB DEM study kit: run, sweep, cross-check and "
                                  "postprocess modified split Hopkinson bar simulations (YADE, LIGGGHTS) and lab records.")
     sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
-    for name in MODULES:
+    own = bool(argv) and argv[0] in OWN_COMMANDS
+    for name in (["shpbkit.cli"] if own else MODULES):
         importlib.import_module(name).register(sub)
     return ap, sub
 
@@ -145,7 +161,8 @@ def main(argv=None) -> int:
     from postprocess.cli import dispatch
     if threading_main():
         signal.signal(signal.SIGTERM, _on_sigterm)
-    ap, _ = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ap, _ = build_parser(argv)
     return dispatch(ap, ap.parse_args(argv), user_errors=(KitError,))
 
 

@@ -362,6 +362,8 @@ def critical_time_step(m: Model) -> float:
     :func:`shpbkit.stability.critical_time_step` (sparse assembly; dense eigvalsh for small models,
     ARPACK above, a proven Gershgorin bound if ARPACK does not converge).  Computed once per model
     (cached in ``m._cache["critical_dt"]``)."""
+    if "critical_dt" in m._cache:     # (solved already, or handed over by the kit: no scipy import)
+        return m._cache["critical_dt"]
     from .stability import critical_time_step as _critical_time_step
     return _critical_time_step(m)
 

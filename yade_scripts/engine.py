@@ -27,6 +27,7 @@ class YadeEngine(Engine):
     adapter = "yade_scripts.yade_adapter"
     capabilities = frozenset({DAMPING, BOND_SHEAR, PERSISTENT})
     option_names = ()
+    quick_exit = True   # its process ends by os._exit once the result is written (YADE's teardown: ~0.1 s, writes nothing)
 
     def python_paths(self):
         return [yade_pythonpath()]

@@ -133,7 +133,12 @@ class Engine:
                       port-free: the kit's engines open no network port);
     ``python_paths()``  folders put first on the engine process's PYTHONPATH (the engine's bindings);
     ``command(options)``  the engine process's command line (default: ``/usr/bin/python3 -m
-                      shpbkit.engines.child``, which reads the job from stdin and calls ``run``).
+                      shpbkit.engines.child``, which imports the adapter, then reads the job from
+                      stdin and calls ``run``);
+    ``quick_exit``    True if the engine process may end, once its job is done and written, by
+                      ``os._exit`` after the atexit handlers and a flush of stdout/stderr, without
+                      the interpreter's teardown of the engine's libraries (default False: only for
+                      an engine whose teardown writes nothing; YADE's costs ~0.1 s).
 
     ``run(job, emit)`` is called in the engine process (never in the kit's own): it imports the
     adapter there, so that no module of the engine-neutral package imports an engine.  ``emit``
@@ -147,6 +152,7 @@ class Engine:
     adapter: str = ""
     capabilities: FrozenSet[str] = frozenset()
     option_names: Tuple[str, ...] = ()
+    quick_exit: bool = False
 
     # ---- in the kit's process ----------------------------------------------------------------
     def check(self, params: Params, options: EngineOptions = DEFAULT_OPTIONS) -> None:
@@ -285,6 +291,9 @@ def python_env(extra_paths: Iterable[str] = ()) -> Dict[str, str]:
 
 
 PARENT_ENV = "SHPB_PARENT_PID"
+# the engine whose adapter a process started by the kit imports before it reads its job
+# (shpbkit.engines.child.preload; set by shpbkit.engines.launch.start)
+PRELOAD_ENV = "SHPB_PRELOAD"
 
 
 def engine_env(engine, options: EngineOptions = DEFAULT_OPTIONS) -> Dict[str, str]:

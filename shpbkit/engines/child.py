@@ -9,6 +9,15 @@ does not stop it).
 Tied to its parent: the kernel sends it SIGTERM when the process that started it dies
 (prctl PR_SET_DEATHSIG), and SIGTERM ends it through SystemExit, so that the result writer's
 ``finally`` removes a partial file.  If the parent is already gone when it starts, it exits.
+
+Started by the kit (shpbkit.engines.launch.start), its environment names the engine
+(``SHPB_PRELOAD``): it imports that engine's adapter (YADE: ~1 s) *before* it reads its job, so
+that the import overlaps the kit's own checks (model, critical time step), which the kit does
+after it has started this process (docs/benchmarks.md, "Start-up").  The job's engine is still the
+one that runs (the same module, imported once).  An engine that declares ``quick_exit`` ends this
+process, once its job is done and every ``finally`` has run, by ``os._exit`` after the ``atexit``
+handlers and a flush of stdout/stderr: the interpreter's teardown of YADE's plugins (~0.1 s)
+writes nothing.
 """
 from __future__ import annotations
 
@@ -49,18 +58,40 @@ def emit(line: str):
     sys.stdout.flush()
 
 
+def load(eng):
+    """Import the engine's adapter.  The engine's libraries are imported with SIGTERM blocked: a
+    SIGTERM that arrives during their (C-level) initialisation is then delivered after it, as
+    SystemExit in Python code, so that the temporary folder and a partial result are still removed
+    (measured: killed during YADE's import, the process ended without its `finally`)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        return eng.load_adapter()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def preload(serve: bool):
+    """Import the adapter of the engine named by ``SHPB_PRELOAD`` (if any) before the job is read.
+    An engine that is not known here, or (for a persistent process) an adapter that fails to
+    import, is left to the job, which reports it as before."""
+    from .base import PRELOAD_ENV, REGISTRY
+    eng = REGISTRY.get(os.environ.get(PRELOAD_ENV, ""))
+    if eng is None:
+        return None
+    if serve:
+        try:
+            load(eng)
+        except Exception:  # noqa: BLE001 - the first job imports it again and reports the error
+            return None
+    else:
+        load(eng)
+    return eng
+
+
 def run_one(job):
     from .base import get_engine
     eng = get_engine(job.engine)
-    # The engine's libraries are imported with SIGTERM blocked: a SIGTERM that arrives during
-    # their (C-level) initialisation is then delivered after it, as SystemExit in Python code, so
-    # that the temporary folder and a partial result are still removed (measured: killed during
-    # YADE's import, the process ended without its `finally`).
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
-    try:
-        eng.load_adapter()
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    load(eng)
     return eng.run(job, emit)
 
 
@@ -86,6 +117,8 @@ def main(argv=None) -> int:
 
 def _main(argv, env_job) -> int:
     from . import messages as MSG
+    if not env_job:
+        preload("--serve" in argv)
     if "--serve" in argv:
         for line in sys.stdin:
             if not line.strip():
@@ -107,5 +140,27 @@ def _main(argv, env_job) -> int:
     return 0
 
 
+def quick_exit_allowed() -> bool:
+    """True if every engine whose adapter this process imported declares ``quick_exit``."""
+    from .base import REGISTRY
+    loaded = [e for e in REGISTRY.values() if e.adapter and e.adapter in sys.modules]
+    return bool(loaded) and all(getattr(e, "quick_exit", False) for e in loaded)
+
+
+def end(rc: int):
+    """Exit with ``rc``: by ``os._exit`` after the atexit handlers and a flush of stdout/stderr
+    when :func:`quick_exit_allowed`, else as usual (``sys.exit``)."""
+    if quick_exit_allowed():
+        import atexit
+        atexit._run_exitfuncs()
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(rc if isinstance(rc, int) else 1)
+    sys.exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    end(main())
