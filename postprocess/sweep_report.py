@@ -125,6 +125,8 @@ def summarize_sweep(runs: Sequence[Mapping], out: str, table: str, engine: str, 
     from .schema import read_result
     from .summary import UNITS as SUNITS, summarize
     per_run, analyses = [], {}
+    readable = [r for r in runs if r["status"] in ("ran", "skipped")]
+    post = dict(zip((id(r) for r in readable), pool_map(_postprocess_run, [r["result"] for r in readable], jobs)))
     for r in runs:
         row = {"line": r["line"], "description": r["description"], "status": r["status"], "key": r["key"],
                "result": os.path.relpath(r["result"], out) if r["status"] in ("ran", "skipped") else None,
@@ -132,22 +134,18 @@ def summarize_sweep(runs: Sequence[Mapping], out: str, table: str, engine: str, 
                "run_wall_s": round(r["wall"], 3) if r["status"] == "ran" else None,
                "message": r.get("message") or None, "params": dict(r["params"]), "rows": list(r.get("rows") or [])}
         if r["status"] in ("ran", "skipped"):
-            try:
-                res = read_result(r["result"])
-                a = analyze(res)
-                s = summarize(res, a)
-                for k in ("params", "units", "file"):
-                    s.pop(k, None)
+            got = post[id(r)]
+            if isinstance(got, str):      # a run the postprocessor cannot read is reported, not fatal
+                row["status"] = "unreadable"
+                row["message"] = f"postprocessing failed: {got}"
+            else:
+                s, wall_time, fracture, a = got
                 row["summary"] = s
                 if r["status"] == "skipped":   # a run of an earlier sweep: the engine's own wall time
-                    w = (res.get("run") or {}).get("wall_time_s")
-                    row["run_wall_s"] = round(float(w), 3) if isinstance(w, (int, float)) and math.isfinite(w) \
-                        else None
-                row["fracture"] = fracture_pattern(res)
+                    row["run_wall_s"] = round(float(wall_time), 3) \
+                        if isinstance(wall_time, (int, float)) and math.isfinite(wall_time) else None
+                row["fracture"] = fracture
                 analyses[r["key"]] = a
-            except Exception as e:  # noqa: BLE001 - a run the postprocessor cannot read is reported, not fatal
-                row["status"] = "unreadable"
-                row["message"] = f"postprocessing failed: {e}"
         per_run.append(row)
     ok = [r for r in per_run if "summary" in r]
     ens = ensemble_rows(ok, SUNITS)  # None unless some table row ran with several seeds
@@ -176,7 +174,7 @@ def summarize_sweep(runs: Sequence[Mapping], out: str, table: str, engine: str, 
             flat.append(f)
     flat.sort(key=lambda f: f["line"])
     columns = list(flat[0]) if flat else []
-    made = make_figures(out, view, analyses, keys, ref) if figures and view else {}
+    made = make_figures(out, view, analyses, keys, ref, jobs=jobs) if figures and view else {}
     doc = {"table": os.path.abspath(table), "engine": engine, "jobs": jobs, "cores": cores or os.cpu_count(),
            "wall_s": round(wall, 3),
            "ran": sum(r["status"] == "ran" for r in per_run), "skipped": sum(r["status"] == "skipped" for r in per_run),
@@ -259,11 +257,68 @@ def ensemble_table(ens: Sequence[Mapping], param_units: Mapping[str, str]):
     return rows, cols, {c: u.get(c, "") for c in cols}
 
 
-def make_figures(out: str, rows: List[Dict], analyses: Dict, keys: Sequence[str], ref: Dict) -> Dict[str, Dict]:
-    """Fig. 6 (E_kr and eta) and Fig. 7 (P1, P2 against deformation) for every swept parameter,
-    each over the runs where only that parameter differs from the reference (base) case."""
+def _postprocess_run(path):
+    """One run's part of the summary (in a worker of :func:`pool_map`): (summary, wall time,
+    fracture pattern, analysis), or the error's text."""
+    from .analysis import analyze
+    from .schema import read_result
+    from .summary import summarize
+    try:
+        res = read_result(path)
+        a = analyze(res)
+        s = summarize(res, a)
+        for k in ("params", "units", "file"):
+            s.pop(k, None)
+        return s, (res.get("run") or {}).get("wall_time_s"), fracture_pattern(res), a
+    except Exception as e:  # noqa: BLE001 - reported as an unreadable run
+        return str(e) or type(e).__name__
+
+
+_POOL_TASKS: list = []
+
+
+def _pool_task(i):
+    fn, item = _POOL_TASKS[i]
+    return fn(item)
+
+
+def pool_map(fn, items, jobs=1):
+    """[fn(x) for x in items], in up to ``jobs`` forked worker processes (the postprocessing of a
+    sweep's runs and its figures: a few seconds each on one core); in this process when
+    ``jobs`` <= 1, there are fewer than two items, or the platform cannot fork.  ``fn`` must not
+    raise (it returns its error).  The workers open no port and write only what ``fn`` writes."""
+    import multiprocessing as mp
+    items = list(items)
+    jobs = min(int(jobs or 1), len(items), os.cpu_count() or 1)
+    if jobs <= 1 or "fork" not in mp.get_all_start_methods():
+        return [fn(x) for x in items]
+    global _POOL_TASKS
+    _POOL_TASKS = [(fn, x) for x in items]
+    try:
+        with mp.get_context("fork").Pool(jobs) as pool:
+            return pool.map(_pool_task, range(len(items)), chunksize=1)
+    finally:
+        _POOL_TASKS = []
+
+
+def _draw(task):
+    """One figure of :func:`make_figures` (in a worker): drawn and saved, or the FigureError's text."""
     from . import figures as F
-    made = {}
+    fig_id, path, k, data, fixed = task
+    try:
+        fig = F.fig6_energy(data, k, fixed=fixed) if fig_id == "fig6" else F.fig7_forces(data, k, fixed=fixed)
+    except F.FigureError as e:
+        return str(e)
+    F.save(fig, path)
+    return None
+
+
+def make_figures(out: str, rows: List[Dict], analyses: Dict, keys: Sequence[str], ref: Dict,
+                 jobs: int = 1) -> Dict[str, Dict]:
+    """Fig. 6 (E_kr and eta) and Fig. 7 (P1, P2 against deformation) for every swept parameter,
+    each over the runs where only that parameter differs from the reference (base) case; drawn in
+    up to ``jobs`` processes (:func:`pool_map`; the same files)."""
+    tasks, meta = [], []
     for k in keys:
         s = series(rows, k, keys, ref)
         if len(s) < 2:
@@ -271,18 +326,15 @@ def make_figures(out: str, rows: List[Dict], analyses: Dict, keys: Sequence[str]
         fixed = {kk: vv for kk, vv in s[0]["params"].items() if kk != k}
         sums = [dict(r["summary"], params=r["params"]) for r in s]
         name = FIG_NAMES.get(k, "Fig. 6 view")
-        for fig_id, fname, make in (
-                ("fig6", f"fig6_{k}.png", lambda: F.fig6_energy(sums, k, fixed=fixed)),
-                ("fig7", f"fig7_{k}.png", lambda: F.fig7_forces([analyses[r["key"]] for r in s], k, fixed=fixed))):
-            try:
-                fig = make()
-            except F.FigureError as e:
-                made[fname] = {"key": k, "figure": fig_id, "error": str(e)}
-                continue
-            F.save(fig, os.path.join(out, fname))
+        for fig_id, fname, data in (("fig6", f"fig6_{k}.png", sums),
+                                    ("fig7", f"fig7_{k}.png", [analyses[r["key"]] for r in s])):
+            tasks.append((fig_id, os.path.join(out, fname), k, data, fixed))
             title = (f"{name}: E_kr and η against {k}" if fig_id == "fig6" else
                      ("Fig. 7" if k == "v0" else "Fig. 7 view") + f": P1 and P2 against specimen deformation, by {k}")
-            made[fname] = {"key": k, "figure": fig_id, "title": title, "runs": [r["description"] for r in s]}
+            meta.append((fname, {"key": k, "figure": fig_id, "title": title, "runs": [r["description"] for r in s]}))
+    made = {}
+    for (fname, info), err in zip(meta, pool_map(_draw, tasks, jobs)):
+        made[fname] = {"key": info["key"], "figure": info["figure"], "error": err} if err else info
     return made
 
 
