@@ -148,7 +148,7 @@ def register(sub):
                         "bar elements")
     b.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="jobs for --table1")
     b.add_argument("--seeds", type=int, default=None, metavar="N",
-                   help="with --table1: every row with N seeds (target: 8 seeds, 168 runs, in 5 minutes)")
+                   help="with --table1: every row with N seeds (target: 8 seeds, 168 runs, in 3 minutes)")
     b.add_argument("--engines", action="store_true", help="also both engines side by side")
     b.add_argument("--floor", type=int, metavar="N", default=None,
                    help="instead: YADE's per-step cost, bare against the kit's loop (fast and attribute paths), at "

@@ -688,7 +688,7 @@ def write_findings(sweep_dir: str, doc_path: str, command: str = "") -> str:
 def bench_table1(jobs: Optional[int] = None, table: str = TABLE1, out: Optional[str] = None,
                  figures: bool = True, quiet: bool = True, seeds: Optional[int] = None) -> Dict:
     """The full Table I from scratch (a fresh folder, nothing to resume): wall time of the runs,
-    of the summary and figures, and in total, against the target (30 s; with ``seeds``: 5 minutes
+    of the summary and figures, and in total, against the target (30 s; with ``seeds``: 3 minutes
     for 8 seeds, scaled with the number of runs).  Returns a dict."""
     jobs = jobs or len(os.sched_getaffinity(0))
     tmp = None
@@ -709,7 +709,7 @@ def bench_table1(jobs: Optional[int] = None, table: str = TABLE1, out: Optional[
                         sims.append(float(f["run"].attrs["sim_wall_time_s"]))
                 except Exception:  # noqa: BLE001
                     pass
-        target = 30.0 if not seeds else 300.0 * seeds / 8
+        target = 30.0 if not seeds else 180.0 * seeds / 8   # issue 19: 21 rows in 30 s, x 8 seeds in 3 min
         return {"name": "table1", "seeds": seeds, "runs": len(doc["runs"]), "failed": len(doc["failed"]),
                 "jobs": jobs, "cores": os.cpu_count(), "wall_s": round(total, 2), "runs_wall_s": doc["wall_s"],
                 "summary_s": round(total - doc["wall_s"], 2), "target_s": target, "met": total <= target,
