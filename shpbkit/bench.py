@@ -67,6 +67,12 @@ def _print_steps(b, file):
           f"(+{100 * b['fast_over_bare']:.0f} % over bare; target <= 15 %)", file=file)
     print(f"  + kit, attribute path  {b['kit_attributes_ms_per_step']:.4f} ms CPU "
           f"(+{100 * b['attributes_over_bare']:.0f} %)", file=file)
+    parts = b.get("parts_wall_us_per_step")
+    if parts:
+        print("  the kit's parts [us per step, wall]: " + ", ".join(
+            f"{k} {parts[k]:.1f}" for k in ("criterion", "signal_tape", "snapshot", "energies", "prev_velocities"))
+            + f" (snapshot {parts['snapshot_per_call']:.0f} us and energies {parts['energies_per_call']:.0f} us "
+              f"per call, {parts['snapshots']} calls)", file=file)
     print(f"  load average           {b['load_start']:.1f} .. {b['load_end']:.1f}", file=file)
 
 

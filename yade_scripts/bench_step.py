@@ -65,6 +65,32 @@ def main(argv=None):
         Y.run_scene(sc, r)
         return len(sc.failures)
 
+    def parts_loop(sc):
+        """The run's loop (run_scene's order) with a wall clock around each part: where the kit's
+        per-step work goes, in µs per step (snapshot parts also per call)."""
+        import signal_tape as ST
+        r = Recording(m, dt)
+        W = time.perf_counter
+        tape = ST.make_tape(sc, n)
+        t = dict.fromkeys(("step", "criterion", "signal_tape", "snapshot", "energies", "prev_velocities"), 0.0)
+        calls = 0
+        prev = sc.prev_velocities()
+        for it in range(n):
+            t0 = W(); O.step(); t1 = W(); sc.check_bonds(); t2 = W(); tape.record(it); t3 = W()
+            t["step"] += t1 - t0; t["criterion"] += t2 - t1; t["signal_tape"] += t3 - t2
+            k, rr = divmod(it, every)
+            if rr == 0:
+                calls += 1
+                t0 = W(); sc.grain_snapshot(dt, prev); t1 = W(); sc.energies(prev); t2 = W()
+                t["snapshot"] += t1 - t0; t["energies"] += t2 - t1
+            if rr == every - 1:
+                t0 = W(); prev = sc.prev_velocities(); t["prev_velocities"] += W() - t0
+        out = {k: 1e6 * v / n for k, v in t.items()}
+        out.update(snapshot_per_call=1e6 * t["snapshot"] / calls, energies_per_call=1e6 * t["energies"] / calls,
+                   snapshots=calls)
+        del r
+        return out
+
     timings = {"bare": [], "view": [], "attributes": []}
     scene_cpu = {}
     failures = {}
@@ -86,6 +112,7 @@ def main(argv=None):
         "fast_over_bare": best["view"] / best["bare"] - 1.0,
         "attributes_over_bare": best["attributes"] / best["bare"] - 1.0,
         "scene_cpu_s": scene_cpu, "failures": failures, "load_end": load()})
+    res["parts_wall_us_per_step"] = parts_loop(scene("view")[0])
     if failures["view"] != failures["attributes"]:
         raise SystemExit(f"bench_step: the fast path broke {failures['view']} bonds, the attribute path "
                          f"{failures['attributes']}: they must agree")
