@@ -45,7 +45,8 @@ Simulation files add
       kinetic_specimen, kinetic_transmitted, elastic_striker, elastic_incident, elastic_specimen,
       elastic_transmitted, elastic_contacts (striker-bar and bar-face contacts), friction_work,
       damping_work, bond_failure_loss, total (sum of all the others; conserved)
-  /failures/time (F) s, /failures/bond (F) index into /geometry/bond_pairs, /failures/grain1,
+  /failures/time (F) s (the time of the force evaluation that found the failure: a time of /time),
+      /failures/bond (F) index into /geometry/bond_pairs, /failures/grain1,
       /failures/grain2 (F) grain numbers, /failures/mode (F) 0 = tensile, 1 = shear,
       /failures/N (F) N tension positive, /failures/tau (F) N
   /geometry/grain_initial_position (G, 2) m, /geometry/grain_radius (G) m, /geometry/grain_corner

@@ -76,9 +76,10 @@ def test_two_grains_match_yade(case, tmp_path):
     assert len(fy[0]) == len(fl[0]) == (1 if case == "failing" else 0)
     if case == "failing":
         dt = float(rl["run"]["dt"])
-        # YADE's adapter books the failure at O.time, one step after the force evaluation it found it
-        # in; the add-on at the evaluation's time (as the signals)
-        assert abs(fy[0][0] - dt - fl[0][0]) <= 1e-9 * dt
+        # both engines book the failure at the time of the force evaluation that found it (the
+        # signals' time step * dt): the same number, not one step apart
+        assert abs(fy[0][0] - fl[0][0]) <= 1e-9 * dt
+        assert abs(fy[0][0] / dt - round(fy[0][0] / dt)) <= 1e-9
         assert fy[1][0] == fl[1][0] == 1                       # shear under compression
         assert abs(fl[2][0] - fy[2][0]) <= 1e-12 * abs(fy[2][0]) and fl[2][0] < 0
         assert abs(fl[3][0] - fy[3][0]) <= 1e-12 * abs(fy[3][0])

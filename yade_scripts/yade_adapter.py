@@ -194,7 +194,9 @@ class Scene:
         N = self._kn * (self._unp - pen)
         bad = violated(N, tau2, self._s, self._env)
         if _count(bad):
-            t = O.time
+            # booked at the time of the force evaluation that found it (step O.iter - 1, just made):
+            # the signals' time it * dt, as LIGGGHTS's add-on books it
+            t = (O.iter - 1) * O.dt
             for j in np.flatnonzero(bad):
                 self.fail(int(self._idx[j]), float(N[j]), math.sqrt(tau2[j]), t)
             self._select_intact()
