@@ -27,7 +27,8 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
+
+from shpbkit.native import build_shared, cache_dir, sha256_file as _sha256_file  # noqa: F401  (cache_dir: the kit's one)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.join(HERE, "addon", "shpb_addon.cpp")
@@ -44,22 +45,6 @@ class AddonError(RuntimeError):
 
 def liggghts_lib() -> str:
     return os.environ.get("SHPB_LIGGGHTS_LIB", DEFAULT_LIB)
-
-
-def cache_dir() -> str:
-    d = os.environ.get("SHPB_CACHE_DIR")
-    if d:
-        return d
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "shpbkit")
-
-
-def _sha256_file(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _mpi_include() -> str:
@@ -111,29 +96,11 @@ def build(verbose: bool = False) -> str:
     """The path of the compiled add-on (built now if not cached)."""
     cxx, cxx_version, inc, mpi, lib = build_inputs()
     key = addon_key(cxx_version, lib)
-    folder = cache_dir()
-    path = os.path.join(folder, f"libshpb_addon-{key}.so")
-    if os.path.exists(path):
-        return path
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError as e:
-        raise AddonError(f"cannot build the LIGGGHTS add-on: cache folder {folder} not writable ({e.strerror}); "
-                         f"set SHPB_CACHE_DIR") from None
-    fd, tmp = tempfile.mkstemp(prefix=".libshpb_addon-", suffix=".so.tmp", dir=folder)
-    os.close(fd)
-    cmd = [cxx, "-O2", "-fPIC", "-shared", "-std=c++11", "-DOMPI_SKIP_MPICXX", f"-I{inc}", f"-I{mpi}",
-           "-o", tmp, SOURCE, lib]
-    try:
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-        if r.returncode != 0:
-            first = next((ln for ln in r.stderr.splitlines() if "error" in ln), r.stderr.strip()[:300])
-            raise AddonError(f"cannot build the LIGGGHTS add-on: {os.path.basename(cxx)} failed: {first.strip()}")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    if verbose:
+    existed = os.path.exists(os.path.join(cache_dir(), f"libshpb_addon-{key}.so"))
+    path = build_shared("the LIGGGHTS add-on", "libshpb_addon", key,
+                        lambda tmp: [cxx, "-O2", "-fPIC", "-shared", "-std=c++11", "-DOMPI_SKIP_MPICXX", f"-I{inc}",
+                                     f"-I{mpi}", "-o", tmp, SOURCE, lib], error=AddonError)
+    if verbose and not existed:
         print("built " + path, file=sys.stderr)
     return path
 

@@ -74,6 +74,48 @@ def test_group_sums_are_the_python_loops_bit_for_bit():
     assert np.array_equal(np.array(fixed(v)).view(np.int64), np.array(BV.seqsum(v, g, 4)).view(np.int64))
 
 
+def test_kernel_is_the_numpy_criterion_bit_for_bit():
+    """yade_scripts/kernel.py (the criterion in one compiled call) against the numpy path it
+    replaces: pen, tau^2 and the decisions bit for bit on random views (values over 15 decades,
+    zeros, every bond a random place), 0 to 3000 bonds."""
+    from postprocess.criterion import envelope, violated
+    from yade_scripts import kernel as K
+    lib = K.load()
+    rng = np.random.default_rng(3)
+    seen_bad = 0
+    for trial in range(40):
+        n = int(rng.integers(0, 3000))
+        view = rng.standard_normal(20000) * 10.0 ** rng.integers(-12, 3, 20000)
+        view[rng.integers(0, 20000, 50)] = 0.0
+        flat = rng.integers(0, 20000, 4 * n)
+        kn, unp = rng.uniform(1e5, 1e9, n), rng.standard_normal(n) * 1e-6
+        St = rng.uniform(1, 100, n)
+        env = envelope(St, 2.0)
+        c = K.Check(lib, view, flat, kn, unp, St, env)
+        count = c()
+        g = view[flat]
+        pen, s = g[:n], g[n:].reshape(3, n)
+        q = s * s
+        tau2 = q[0] + (q[1] + q[2])
+        bad = violated(kn * (unp - pen), tau2, St, env)
+        assert count == int(bad.sum()) and np.array_equal(c.bad, bad)
+        assert np.array_equal(c.pen.view(np.int64), pen.view(np.int64))
+        assert np.array_equal(c.tau2.view(np.int64), tau2.view(np.int64))
+        seen_bad += count
+    assert seen_bad > 1000
+    with pytest.raises(ValueError, match="outside the view"):
+        K.Check(lib, np.zeros(4), np.array([0, 1, 2, 4]), [1.0], [0.0], [1.0], [1.0])
+
+
+def test_kernel_without_a_compiler_says_so_in_one_line(tmp_path, monkeypatch):
+    from yade_scripts import kernel as K
+    monkeypatch.setenv("SHPB_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("SHPB_CXX", str(tmp_path / "no-such-compiler"))
+    with pytest.raises(K.KernelError, match=r"cannot build the YADE kernel: C\+\+ compiler .* not found"):
+        K.build()
+    assert os.listdir(tmp_path) == []
+
+
 def test_memory_outside_the_process_is_refused():
     r = BV.readable_ranges()
     assert BV._inside(r, id(r), id(r) + 8)
@@ -136,6 +178,7 @@ def test_wrong_offset_at_start_fails_loudly_or_falls_back_with_a_warning(guard, 
 
 
 def test_view_that_goes_wrong_during_the_run_stops_it(guard):
+    assert guard["kernel"]                        # the compiled criterion is what ran (g++ is installed)
     assert "penetrationDepth" in guard["midrun"] and "differs from the attribute read" in guard["midrun"]
     assert guard["midrun_step"] == 7              # the first periodic check
 

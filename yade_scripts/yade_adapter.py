@@ -34,9 +34,10 @@ from yade.wrapper import (Box, Bo1_Box_Aabb, Bo1_Sphere_Aabb, CohFrictMat, Force
 from yade.minieigenHP import Vector3
 
 try:
-    from . import bond_view, signal_tape
+    from . import bond_view, kernel, signal_tape
 except ImportError:   # imported as a top-level module (yade_scripts on sys.path)
     import bond_view
+    import kernel
     import signal_tape
 from shpbkit import model as M
 from shpbkit.criterion import envelope, failure_mode, violated
@@ -143,6 +144,12 @@ class Scene:
         self._all_St = np.array(self.St, dtype=float)
         self._alive = np.ones(nbd, dtype=bool)
         self.reader = bond_view.make_reader(self._all_geoms, self._all_phys, warn=warn, prepared=prepared)
+        self._kernel = None      # the kit's compiled criterion (yade_scripts/kernel.py), with the view only
+        if self.reader.kind == "view":
+            try:
+                self._kernel = kernel.load()
+            except kernel.KernelError as e:
+                (warn or bond_view._print_warning)(f"YADE kernel off ({e}); the criterion through numpy (same numbers)")
         self._select_intact()
         self.failures = []       # (time, bond, mode, N, tau)
         self.failure_loss = 0.0
@@ -187,19 +194,47 @@ class Scene:
         N = kn (unp - penetrationDepth) (tension positive), so N needs one value per bond; the
         values come from ``self.reader`` (yade_scripts/bond_view.py: one gather over YADE's memory,
         checked bitwise against the attribute reads, or the attribute reads themselves) and the
-        criterion is evaluated on numpy arrays."""
+        criterion is evaluated in one call of the kit's kernel (yade_scripts/kernel.py: the same
+        operations as numpy's, the same bits; its values checked against the attribute reads at the
+        first and every ``check_every``-th read) or on numpy arrays."""
         if not len(self._idx):
             return
-        pen, tau2 = self.reader.read()
-        N = self._kn * (self._unp - pen)
-        bad = violated(N, tau2, self._s, self._env)
-        if _count(bad):
-            # booked at the time of the force evaluation that found it (step O.iter - 1, just made):
-            # the signals' time it * dt, as LIGGGHTS's add-on books it
-            t = (O.iter - 1) * O.dt
-            for j in np.flatnonzero(bad):
-                self.fail(int(self._idx[j]), float(N[j]), math.sqrt(tau2[j]), t)
-            self._select_intact()
+        kc = self._kcheck
+        if kc is not None:
+            r = self.reader
+            r.reads += 1
+            count = kc()
+            if r.reads % r.check_every == 0 or r.reads == 1:
+                self._validate_kernel()
+            if not count:
+                return
+            pen, tau2, bad = kc.pen, kc.tau2, kc.bad
+            N = self._kn * (self._unp - pen)
+        else:
+            pen, tau2 = self.reader.read()
+            N = self._kn * (self._unp - pen)
+            bad = violated(N, tau2, self._s, self._env)
+            if not _count(bad):
+                return
+        # booked at the time of the force evaluation that found it (step O.iter - 1, just made):
+        # the signals' time it * dt, as LIGGGHTS's add-on books it
+        t = (O.iter - 1) * O.dt
+        for j in np.flatnonzero(bad):
+            self.fail(int(self._idx[j]), float(N[j]), math.sqrt(tau2[j]), t)
+        self._select_intact()
+
+    def _validate_kernel(self):
+        """The kernel's penetration depths and |shear|^2 against the attribute reads, bit for bit."""
+        r, kc = self.reader, self._kcheck
+        r.checks += 1
+        pen_a, tau2_a = bond_view.AttributeReader.read(r)
+        for name, a, b in (("penetrationDepth", pen_a, kc.pen), ("|shearForce|^2", tau2_a, kc.tau2)):
+            bad = np.flatnonzero(a.view(np.int64) != b.view(np.int64))
+            if len(bad):
+                raise bond_view.BondViewMismatch(
+                    f"bond view (kernel): {name} of {len(bad)} of {len(a)} bonds differs from the attribute read "
+                    f"at check {r.checks} (first: {b[bad[0]]!r} read, {a[bad[0]]!r} true); "
+                    f"set {bond_view.ENV}=attributes")
 
     def _select_intact(self):
         """Arrays of the intact bonds for check_bonds (kn and unp of an intact bond never change)."""
@@ -210,6 +245,8 @@ class Scene:
         self._unp = self._all_unp[keep]
         self._s = self._all_St[keep]
         self._env = envelope(self._s, self.bm)
+        self._kcheck = None if self._kernel is None else \
+            kernel.Check(self._kernel, self.reader._view, self.reader._flat, self._kn, self._unp, self._s, self._env)
 
     def fail(self, k, N, tau, t):
         """Break bond k: no cohesion from now on (compression and Coulomb friction only).

@@ -105,11 +105,12 @@ sc3 = Y.Scene(m, dt)
 O.engines = [e for e in O.engines if e is not sc3.runner]
 r = sc3.reader
 r.check_every = 7
-r._flat = r._flat.copy()
-r._flat[: r._n] += 1            # penetrationDepth -> the next double of ScGeom6D
+out["kernel"] = sc3._kcheck is not None
 try:
     for i in range(20):
         O.step()
+        if i == 2:              # after the first reads (checked): pen -> the next double of ScGeom6D,
+            r._flat[: r._n] += 1    # in place, so that the kernel reads it wrong too
         sc3.check_bonds()
     out["midrun"] = "no error"
 except BV.BondViewMismatch as e:
