@@ -139,7 +139,8 @@ def test_command_attribute_is_the_users_command_line(tmp_path, yade_available):
 # ------------------------------------------------------------------------------------------------
 # what only an engine process may import: the engines themselves and the adapters (an engine's
 # folder holds its plugin declaration, engine.py, which imports none of them)
-ENGINE_MODULES = ("yade", "yade_scripts.yade_adapter", "yade_scripts.quick_start", "yade_scripts.shpb", "yade_scripts.pack",
+ENGINE_MODULES = ("yade", "yade_scripts.yade_adapter", "yade_scripts.quick_start", "yade_scripts.signal_tape",
+                  "yade_scripts.shpb", "yade_scripts.pack",
                   "yade_scripts.calibrate", "yade_scripts.calibrate_lattice", "yade_scripts.bench_step",
                   "liggghts_inputs.shpb_liggghts")
 

@@ -2,7 +2,8 @@
 one layer, imports only from its own layer or below, and no import circle exists, counting the
 imports inside functions (the lazy ones) too.  A new module must be given its layer here.
 
-    0 foundation  postprocess.* (imports nothing of the kit), shpbkit.errors, validation, kinds, criterion
+    0 foundation  postprocess.* (imports nothing of the kit), shpbkit.errors, validation, kinds, criterion,
+                  native (the compiled libraries' cache and build)
     1 core        parameters, tables, cases, calibration, the model, packings as data, stability, fingerprint
     2 engines     the contract, registry, launcher, child, messages, recording, result writing,
                   and each engine's folder (yade_scripts/, liggghts_inputs/)
@@ -19,7 +20,7 @@ FOLDERS = ("shpbkit", "postprocess", "yade_scripts", "liggghts_inputs")
 
 LAYERS = [
     ("foundation", ("postprocess", "postprocess.*", "shpbkit.errors", "shpbkit.validation", "shpbkit.kinds",
-                    "shpbkit.criterion")),
+                    "shpbkit.criterion", "shpbkit.native")),
     ("core", ("shpbkit", "shpbkit.params", "shpbkit.table", "shpbkit.cases", "shpbkit.calibration", "shpbkit.model",
               "shpbkit.packing", "shpbkit.stability", "shpbkit.fingerprint")),
     ("engines", ("shpbkit.engines", "shpbkit.engines.*", "shpbkit.recording", "shpbkit.results", "yade_scripts",

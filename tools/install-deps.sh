@@ -18,3 +18,5 @@ fi
 # the kit's LIGGGHTS add-on (GPL source in liggghts_inputs/addon/), compiled here once and cached in
 # ~/.cache/shpbkit (a run builds it too if it is missing)
 cd "$(dirname "$0")/.." && /usr/bin/python3 -m liggghts_inputs.addon >/dev/null
+# the kit's per-step kernel for YADE runs (yade_scripts/native/), compiled once and cached the same way
+/usr/bin/python3 -m yade_scripts.kernel >/dev/null
