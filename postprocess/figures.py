@@ -529,8 +529,13 @@ def draw_into(out: str, made: Dict[str, str], name: str, fname: str, make) -> No
 
 
 def save(fig: Figure, path: str, dpi: int = 110) -> str:
-    fig.savefig(path, dpi=dpi)
-    return path
+    """Draw ``fig`` into ``path`` atomically (the format from its extension; postprocess.schema.
+    atomic_bytes: a figure being drawn, or one that fails, never leaves a half-written file)."""
+    import io
+    from .schema import atomic_bytes
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format=os.path.splitext(path)[1][1:].lower() or "png")
+    return atomic_bytes(path, buf.getvalue())
 
 
 __all__ = ["plot_pulses", "plot_face_forces", "plot_response", "plot_energy", "plot_fracture_sequence",

@@ -238,3 +238,26 @@ def test_export_of_a_lab_record_by_default_writes_the_csv_and_says_why_no_vtk(la
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "x" / "timeseries.csv").is_file() and "no VTK files: no grains" in r.stderr
     assert not [n for n in os.listdir(tmp_path / "x") if n.endswith((".vtp", ".pvd", ".part"))]
+
+
+def test_a_figure_is_written_whole_or_not_at_all(tmp_path):
+    """figures.save draws into memory and renames a complete file into place: a drawing that fails
+    leaves the figure that was there untouched and no temporary file; a good one is a PNG."""
+    from matplotlib.figure import Figure
+    from postprocess import figures as F
+    path = tmp_path / "fig.png"
+    path.write_bytes(b"the old figure")
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [1, 0])
+
+    def broken(*a, **k):
+        a[0].write(b"\x89PNG half")          # part of a file, then the error
+        raise RuntimeError("drawing failed")
+    good = fig.savefig
+    fig.savefig = broken
+    with pytest.raises(RuntimeError, match="drawing failed"):
+        F.save(fig, str(path))
+    assert path.read_bytes() == b"the old figure" and sorted(os.listdir(tmp_path)) == ["fig.png"]
+    fig.savefig = good
+    F.save(fig, str(path))
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and sorted(os.listdir(tmp_path)) == ["fig.png"]
