@@ -24,11 +24,9 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import shutil
-import subprocess
 import sys
 
-from shpbkit.native import build_shared, cache_dir, sha256_file as _sha256_file  # noqa: F401  (cache_dir: the kit's one)
+from shpbkit.native import build_shared, cache_dir, compiler, sha256_file as _sha256_file
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.join(HERE, "addon", "shpb_addon.cpp")
@@ -60,11 +58,7 @@ def _mpi_include() -> str:
 def build_inputs():
     """(compiler path, compiler version line, LIGGGHTS include dir, MPI include dir, library);
     AddonError naming the first missing piece."""
-    cxx = os.environ.get("SHPB_CXX", "g++")
-    cxx_path = shutil.which(cxx)
-    if not cxx_path:
-        raise AddonError(f"cannot build the LIGGGHTS add-on: C++ compiler {cxx!r} not found "
-                         f"(install it: apt-get install g++, or tools/install-deps.sh)")
+    cxx_path, cxx_version = compiler("the LIGGGHTS add-on", AddonError)
     inc = os.environ.get("SHPB_LIGGGHTS_INCLUDE", DEFAULT_INCLUDE)
     if not os.path.exists(os.path.join(inc, "fix.h")):
         raise AddonError(f"cannot build the LIGGGHTS add-on: LIGGGHTS headers not found in {inc} "
@@ -77,11 +71,7 @@ def build_inputs():
     if not os.path.exists(lib):
         raise AddonError(f"cannot build the LIGGGHTS add-on: LIGGGHTS library {lib} not found "
                          f"(install it: apt-get install libliggghts3)")
-    try:
-        ver = subprocess.run([cxx_path, "--version"], capture_output=True, text=True, timeout=60).stdout
-    except (OSError, subprocess.SubprocessError) as e:
-        raise AddonError(f"cannot build the LIGGGHTS add-on: compiler {cxx_path} does not run ({e})") from None
-    return cxx_path, (ver.splitlines() or ["?"])[0].strip(), inc, mpi, lib
+    return cxx_path, cxx_version, inc, mpi, lib
 
 
 def addon_key(cxx_version: str, lib: str) -> str:

@@ -1,6 +1,6 @@
 """Small native libraries the kit compiles on the machine that runs it (the LIGGGHTS add-on,
-liggghts_inputs/addon.py; YADE's per-step kernel, yade_scripts/kernel.py): the cache folder and one
-cached, atomic build.
+liggghts_inputs/addon.py; YADE's per-step kernel, yade_scripts/kernel.py): the compiler, the cache
+folder and one cached, atomic build.
 
 A library is built once per key (the caller's: the sha256 of its sources, the compiler's version line,
 what it links against) into ``$SHPB_CACHE_DIR``, else ``$XDG_CACHE_HOME/shpbkit``, else
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import tempfile
 
@@ -29,6 +30,21 @@ def sha256_file(path: str) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def compiler(what: str, error=RuntimeError):
+    """(path, ``--version`` line) of the C++ compiler ``$SHPB_CXX`` (default g++); ``error(text)``
+    with one line naming ``what`` when it is not there or does not run."""
+    cxx = os.environ.get("SHPB_CXX", "g++")
+    path = shutil.which(cxx)
+    if not path:
+        raise error(f"cannot build {what}: C++ compiler {cxx!r} not found "
+                    f"(install it: apt-get install g++, or tools/install-deps.sh)")
+    try:
+        ver = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError) as e:
+        raise error(f"cannot build {what}: compiler {path} does not run ({e})") from None
+    return path, (ver.splitlines() or ["?"])[0].strip()
 
 
 def build_shared(what: str, stem: str, key: str, command, error=RuntimeError) -> str:

@@ -18,13 +18,11 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import shutil
-import subprocess
 import sys
 
 import numpy as np
 
-from shpbkit.native import build_shared, sha256_file
+from shpbkit.native import build_shared, compiler, sha256_file
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.join(HERE, "native", "shpb_yade_kernel.cpp")
@@ -35,16 +33,8 @@ class KernelError(RuntimeError):
 
 
 def build() -> str:
-    cxx = os.environ.get("SHPB_CXX", "g++")
-    path = shutil.which(cxx)
-    if not path:
-        raise KernelError(f"cannot build the YADE kernel: C++ compiler {cxx!r} not found "
-                          f"(install it: apt-get install g++, or tools/install-deps.sh)")
-    try:
-        ver = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60).stdout
-    except (OSError, subprocess.SubprocessError) as e:
-        raise KernelError(f"cannot build the YADE kernel: compiler {path} does not run ({e})") from None
-    key = hashlib.sha256((sha256_file(SOURCE) + "\0" + (ver.splitlines() or ["?"])[0]).encode()).hexdigest()[:20]
+    path, version = compiler("the YADE kernel", KernelError)
+    key = hashlib.sha256((sha256_file(SOURCE) + "\0" + version).encode()).hexdigest()[:20]
     return build_shared("the YADE kernel", "libshpb_yade_kernel", key,
                         lambda tmp: [path, "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-o", tmp, SOURCE],
                         error=KernelError)
