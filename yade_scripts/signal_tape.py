@@ -57,9 +57,10 @@ class AttributeTape:
 
     kind = "attributes"
 
-    def __init__(self, sc, n_steps):
+    def __init__(self, sc, n_steps, rows=True):
+        """``rows``: keep a row per step (the reference path's tape; the view keeps its own)."""
         self.sc = sc
-        self.rows = np.zeros((n_steps, len(PRIMITIVES)))
+        self.rows = np.zeros((n_steps, len(PRIMITIVES))) if rows else None
         self.n = n_steps
         bodies = O.bodies
         self._gauge_bodies = list(sc.g_inc) + list(sc.g_tr)
@@ -96,16 +97,9 @@ class ViewTape(AttributeTape):
     kind = "view"
 
     def __init__(self, sc, n_steps, offsets, check_every=CHECK_EVERY):
-        super().__init__(sc, n_steps)
+        super().__init__(sc, n_steps, rows=False)
         self.check_every = int(check_every)
         self.checks = 0
-        links = {}          # every link read: the gauge links, their neighbours, the faces' links
-
-        def link(i, j):
-            I_ = sc.link_between(i, j)
-            links.setdefault((I_.id1, I_.id2), I_)
-            return I_
-
         spans = []          # (object, class, byte offset, doubles) in the raw row's order
         for I_ in self._gauge_links:
             spans += [(I_.phys, "CohFrictPhys", offsets["normal_force"], 3), (I_.geom, "ScGeom6D", offsets["normal"], 3)]
@@ -113,40 +107,32 @@ class ViewTape(AttributeTape):
             spans.append((st, "State", offsets["vel"], 1))
         for st in self._face_states:
             spans += [(st, "State", offsets["pos"], 1), (st, "State", offsets["vel"], 1)]
-        # the force on a gauge element: its two links' pushes
-        self._push = []     # per gauge element: [(raw column of Fn_x, of Fs_x, sign)] of its links
-        base = len(_flat(spans))
-        order = []
-        for b in self._gauge_bodies:
-            mine = []
-            for pair in ((b - 1, b), (b, b + 1)):
-                I_ = link(*pair)
-                key = (I_.id1, I_.id2)
-                if key not in order:
-                    order.append(key)
-                k = order.index(key)
-                mine.append((base + 2 * k, base + 2 * k + 1, 1.0 if b == I_.id2 else -1.0))
-            self._push.append(mine)
-        self._face_push = []
-        for b, I_ in zip((self.sc.inc_face, self.sc.tr_face), self._face_links):
+        base = sum(w for *_, w in spans)
+        links = {}          # (id1, id2) -> (raw column of its Fn_x, the link), in column order
+
+        def push(b, I_):
+            """(raw column of Fn_x, of Fs_x, sign) of link I_'s x force on body b."""
             key = (I_.id1, I_.id2)
-            links.setdefault(key, I_)
-            if key not in order:
-                order.append(key)
-            k = order.index(key)
-            self._face_push.append((base + 2 * k, base + 2 * k + 1, 1.0 if b == I_.id2 else -1.0))
-        for key in order:
-            ph = links[key].phys
+            if key not in links:
+                links[key] = (base + 2 * len(links), I_)
+            c = links[key][0]
+            return c, c + 1, 1.0 if b == I_.id2 else -1.0
+
+        # the force on a gauge element: its two links' pushes; on a face: its own link's
+        self._push = [[push(b, sc.link_between(*pair)) for pair in ((b - 1, b), (b, b + 1))]
+                      for b in self._gauge_bodies]
+        self._face_push = [push(b, I_) for b, I_ in zip((sc.inc_face, sc.tr_face), self._face_links)]
+        for _, I_ in links.values():
+            ph = I_.phys
             spans += [(ph, "CohFrictPhys", offsets["normal_force"], 1), (ph, "CohFrictPhys", offsets["shear_force"], 1)]
-        self._links = [links[k] for k in order]      # kept: their memory stays valid
+        self._links = [I_ for _, I_ in links.values()]      # kept: their memory stays valid
         self._window = bond_view.Window(spans)
         self._view, self._index = self._window.view, self._window.index
-        self.raw = np.zeros((n_steps, len(self._window.index)))
+        self.raw = np.zeros((n_steps, len(self._index)))
         self.faces = np.zeros((n_steps, 2))
         self.damp = np.zeros((n_steps, 2))
-        self._damped = False
         self._f = O.forces.f
-        self._ids = (self.sc.inc_face, self.sc.tr_face)
+        self._ids = (sc.inc_face, sc.tr_face)
 
     def record(self, it):
         self.raw[it] = self._view[self._index]
@@ -199,10 +185,6 @@ class ViewTape(AttributeTape):
 
     def primitives(self):
         return self._primitives()
-
-
-def _flat(spans):
-    return [0] * sum(w for *_, w in spans)
 
 
 def make_tape(sc, n_steps):

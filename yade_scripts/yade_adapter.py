@@ -46,9 +46,7 @@ from shpbkit.recording import Recording
 
 BIG = 1e30  # adhesion [N] of bonds that the engine must never break by itself
 _count = np.count_nonzero   # (bad.any() costs several times more on a few hundred bonds)
-_X, _Y, _Z = operator.itemgetter(0), operator.itemgetter(1), operator.itemgetter(2)
 _ID1, _ID2 = operator.attrgetter("id1"), operator.attrgetter("id2")
-_ORI, _ANGLE_AXIS = operator.attrgetter("ori"), operator.methodcaller("toAngleAxis")
 
 
 def engine_version() -> str:
@@ -333,13 +331,6 @@ class Scene:
         """The bar link of a face element to the rest of its bar."""
         inc, tr = self.m.ids_incident, self.m.ids_transmitted
         return self.link_between(int(inc[-2]), face) if face == self.inc_face else self.link_between(face, int(tr[1]))
-
-    def link_force(self, pair):
-        """Tension-positive normal force of a bar link [N]."""
-        I_ = O.interactions[pair[0], pair[1]]
-        if I_ is None or not I_.isReal:  # a contact that is open
-            return 0.0
-        return -I_.phys.normalForce.dot(I_.geom.normal)
 
     def face_force(self, body, sign):
         """Sum of x-forces of the grains on a bar face element, compression positive: ``sign`` is -1
