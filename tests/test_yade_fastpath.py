@@ -116,6 +116,22 @@ def test_kernel_without_a_compiler_says_so_in_one_line(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
+def test_one_window_reads_every_field_in_order_and_refuses_bad_addresses():
+    """bond_view.window (behind the bond reader, the state and phys views and the signal tape):
+    fields of different widths at scattered addresses come back in the order given; a field off
+    the 8-byte grid or outside the process's memory is refused, not read."""
+    x = np.arange(100.0)
+    base = x.ctypes.data
+    view, idx = BV.window([base + 8 * 10, base + 8 * 3, base + 8 * 50], [1, 3, 2])
+    assert view[idx].tolist() == [10.0, 3.0, 4.0, 5.0, 50.0, 51.0]
+    assert not view.flags.writeable
+    with pytest.raises(BV.LayoutError, match="not 8-byte aligned"):
+        BV.window([base + 4], [1])
+    with pytest.raises(BV.LayoutError, match="not in readable memory"):
+        BV.window([8], [1])
+    assert BV.window([], [])[1].size == 0
+
+
 def test_memory_outside_the_process_is_refused():
     r = BV.readable_ranges()
     assert BV._inside(r, id(r), id(r) + 8)

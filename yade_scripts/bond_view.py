@@ -228,6 +228,29 @@ def check_arithmetic(n=2000, seed=12345):
         raise LayoutError("Vector3.squaredNorm/dot of this build do not sum in the order x^2 + (y^2 + z^2)")
 
 
+def window(addresses, widths, what="a field"):
+    """A read-only float64 array from the lowest of ``addresses`` to the end of the highest field
+    (nothing is copied or mapped), and the indices of every field's doubles in it, field after
+    field in the given order.  Each field (``widths`` doubles at its address) must be 8-byte
+    aligned and inside the process's readable memory, the whole span at most USER_SPACE bytes:
+    LayoutError (naming ``what``) otherwise."""
+    a = np.asarray(addresses, dtype=np.int64).reshape(-1)
+    w = np.broadcast_to(np.asarray(widths, dtype=np.int64), a.shape)
+    if not len(a):
+        return np.zeros(1), np.zeros(0, dtype=np.int64)
+    if (a % 8).any():
+        raise LayoutError(f"{what}: not 8-byte aligned, no float64 view")
+    if not _inside(readable_ranges(), a, a + 8 * w):
+        raise LayoutError(f"{what}: not in readable memory")
+    lo, hi = int(a.min()), int((a + 8 * w).max())
+    if hi - lo > USER_SPACE:
+        raise LayoutError(f"{what}: spans {hi - lo} bytes of address space (at most {USER_SPACE} allowed)")
+    view = np.ctypeslib.as_array((ctypes.c_double * ((hi - lo) // 8)).from_address(lo))
+    view.flags.writeable = False
+    first = np.cumsum(w) - w
+    return view, np.repeat((a - lo) // 8, w) + (np.arange(int(w.sum())) - np.repeat(first, w))
+
+
 class AttributeReader:
     """The reference path: attribute reads through boost.python (map over the kept objects)."""
 
@@ -267,35 +290,17 @@ class ViewReader(AttributeReader):
         self.check_every = int(check_every)
         self.reads = 0
         self.checks = 0
-        pen = ga + self.offsets["pen"]            # addresses of the fields read
-        sf = pa + self.offsets["shear_force"]
-        if len(ga) and ((pen % 8).any() or (sf % 8).any()):
-            raise LayoutError("a bond's fields are not 8-byte aligned: no float64 view")
-        fields = np.concatenate([pen, sf])
-        if len(fields) and not _inside(readable_ranges(), fields, fields + np.where(np.arange(len(fields)) < len(pen), 8, 24)):
-            raise LayoutError("a bond's fields are not in readable memory")
-        self._view, base = self._span(fields)
-        self._pen_all = (pen - base) // 8
-        self._sf_all = ((sf - base) // 8)[:, None] + np.arange(3)[None, :]
+        n = len(ga)
+        self._view, index = window(np.concatenate([ga + self.offsets["pen"], pa + self.offsets["shear_force"]]),
+                                   np.repeat([1, 3], n), "a bond's fields")
+        self._pen_all = index[:n]
+        self._sf_all = index[n:].reshape(n, 3)
         super().__init__(geoms, phys)
         try:
             self.validate()
         except BondViewMismatch as e:   # at start nothing was computed from the view: a layout problem
             raise LayoutError(str(e)) from None
         self.checks = 0
-
-    @staticmethod
-    def _span(fields):
-        """A read-only float64 array from the lowest field to the end of the highest (no copy)."""
-        if not len(fields):
-            return np.zeros(1), 0
-        lo, hi = int(fields.min()), int(fields.max()) + 24
-        nwords = (hi - lo) // 8
-        if hi - lo > USER_SPACE:
-            raise LayoutError(f"the bonds span {hi - lo} bytes of address space (at most {USER_SPACE} allowed)")
-        view = np.ctypeslib.as_array((ctypes.c_double * nwords).from_address(lo))
-        view.flags.writeable = False
-        return view, lo
 
     def select(self, keep):
         super().select(keep)
@@ -382,27 +387,13 @@ class Fields:
             if type(o).__name__ != cls:
                 raise LayoutError(f"an object is {type(o).__name__} ({cls} expected)")
         addrs = np.array([address(o) for o in self.objects], dtype=np.int64)
-        lo_all, hi_all, self._first = [], [], {}
-        for name, w in fields.items():
-            a = addrs + offsets[name]
-            if len(a) and (a % 8).any():
-                raise LayoutError(f"{cls}.{name} is not 8-byte aligned: no float64 view")
-            if len(a) and not _inside(readable_ranges(), a, a + 8 * w):
-                raise LayoutError(f"{cls}.{name} of an object is not in readable memory")
-            self._first[name] = (a, w)
-            if len(a):
-                lo_all.append(int(a.min()))
-                hi_all.append(int(a.max()) + 8 * w)
-        lo = min(lo_all) if lo_all else 0
-        nwords = ((max(hi_all) if hi_all else 8) - lo) // 8
-        if 8 * nwords > USER_SPACE:
-            raise LayoutError(f"{cls} objects span {8 * nwords} bytes of address space (at most {USER_SPACE} allowed)")
-        if lo_all:
-            self.view = np.ctypeslib.as_array((ctypes.c_double * nwords).from_address(lo))
-            self.view.flags.writeable = False
-        else:
-            self.view = np.zeros(1)
-        self.index = {name: ((a - lo) // 8)[:, None] + np.arange(w)[None, :] for name, (a, w) in self._first.items()}
+        names, n = list(fields), len(addrs)
+        self.view, index = window(np.concatenate([addrs + offsets[k] for k in names]),
+                                  np.repeat([fields[k] for k in names], n), f"a {cls} field")
+        self.index, at = {}, 0
+        for k in names:
+            self.index[k] = index[at:at + n * fields[k]].reshape(n, fields[k])
+            at += n * fields[k]
 
     def get(self, name, sel=None):
         """(n, width) array of the field of the objects ``sel`` (indices; default all)."""
@@ -454,24 +445,8 @@ class Window:
     memory and the class of its object against ``class name``."""
 
     def __init__(self, spans):
-        self.objects = [s[0] for s in spans]
-        if not spans:
-            self.view, self.index = np.zeros(1), np.zeros(0, dtype=np.int64)
-            return
-        addr = []
-        for obj, cls, off, w in spans:
+        self.objects = [sp[0] for sp in spans]
+        for obj, cls, _, _ in spans:
             if type(obj).__name__ != cls:
                 raise LayoutError(f"an object is {type(obj).__name__} ({cls} expected)")
-            addr.append(address(obj) + int(off))
-        a = np.array(addr, dtype=np.int64)
-        w = np.array([s[3] for s in spans], dtype=np.int64)
-        if (a % 8).any():
-            raise LayoutError("a field is not 8-byte aligned: no float64 view")
-        if not _inside(readable_ranges(), a, a + 8 * w):
-            raise LayoutError("a field is not in readable memory")
-        lo, hi = int(a.min()), int((a + 8 * w).max())
-        if hi - lo > USER_SPACE:
-            raise LayoutError(f"the fields span {hi - lo} bytes of address space (at most {USER_SPACE} allowed)")
-        self.view = np.ctypeslib.as_array((ctypes.c_double * ((hi - lo) // 8)).from_address(lo))
-        self.view.flags.writeable = False
-        self.index = np.concatenate([(ai - lo) // 8 + np.arange(wi) for ai, wi in zip(a.tolist(), w.tolist())])
+        self.view, self.index = window([address(sp[0]) + int(sp[2]) for sp in spans], [sp[3] for sp in spans])
