@@ -54,7 +54,7 @@ ENGINE_FIXTURES = {"runs", "yade_available"}
 
 
 # what starts a process in a test's own code or in the module helpers it calls
-PROCESS_WORDS = ("subprocess.", "Popen(", "shpb(", "os.system(", "pip(", "venv")
+PROCESS_WORDS = ("subprocess.", "Popen(", "shpb(", "os.system(", "pip(", "venv", "engine_script(")
 
 
 def _starts_processes(func, seen=None) -> bool:

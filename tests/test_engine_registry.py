@@ -22,6 +22,7 @@ from shpbkit import engines as E  # noqa: E402
 from shpbkit.engines import messages as MSG  # noqa: E402
 from shpbkit.errors import KitError, OptionError  # noqa: E402
 from shpbkit.params import DEFAULTS, parse_params  # noqa: E402
+from engine_script import engine_script
 
 SHPB = os.path.join(ROOT, "shpb")
 LIG_SHORT = ["--set", "ks_kn=0", "--set", "bar_length=0.5", "--set", "bar_elements=50", "--set", "bar_mass=1.2325",
@@ -283,11 +284,7 @@ def test_the_engine_process_builds_the_model_once(tmp_path, engine):
     """One model per run in the engine process (its critical time step is cached on it): the
     LIGGGHTS driver once built it twice, solving the eigenvalue problem twice."""
     out = tmp_path / "r.h5"
-    p = subprocess.run(["/usr/bin/python3", os.path.join(ROOT, "tests", "engine_scripts", "build_count.py"), engine,
-                        str(out)], env=E.engine_env(engine), capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    line = [l for l in p.stdout.splitlines() if l.startswith("RESULT ")]
-    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-2000:]
-    assert json.loads(line[-1][7:])["builds"] == 1
+    assert engine_script("build_count.py", engine, out, engine=engine, timeout=300, cwd=tmp_path)["builds"] == 1
     assert out.exists()
 
 

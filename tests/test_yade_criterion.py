@@ -2,26 +2,18 @@
 m = sqrt(1+n), N tension positive, S_t the bond's own tensile limit (model.inter_St: bonds differ
 when the strengths scatter).  Closed-form failure points, the right mode, and no tension ever
 after failure."""
-import json
 import math
-import os
-import subprocess
 
 import pytest
 
-from shpbkit.engines import PYTHON, engine_env
+from engine_script import engine_script
 
 pytestmark = pytest.mark.engine
-HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 @pytest.fixture(scope="module")
 def res(yade_available):
-    p = subprocess.run([PYTHON, os.path.join(HERE, "engine_scripts", "criterion_check.py")], env=engine_env("yade"),
-                       capture_output=True, text=True, timeout=600)
-    line = [l for l in p.stdout.splitlines() if l.startswith("RESULT ")]
-    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-2000:]
-    return json.loads(line[-1][7:])
+    return engine_script("criterion_check.py")
 
 
 def test_pure_tension_fails_at_S_t_in_tensile_mode(res):

@@ -1,19 +1,17 @@
 """The YADE bond view (yade_scripts/bond_view.py): the fast path reads the specimen bonds from
 YADE's memory; it must give the same bits as the attribute path, and its guard must trip when the
 layout it relies on is wrong (never silently wrong)."""
-import json
 import os
-import subprocess
 
 import numpy as np
 import pytest
 
 from postprocess.schema import compare_files, read_result
-from shpbkit.engines import PYTHON, engine_env, run_case
+from shpbkit.engines import run_case
 from shpbkit.params import parse_params
 from yade_scripts import bond_view as BV
+from engine_script import engine_script
 
-HERE = os.path.dirname(os.path.abspath(__file__))
 PROVENANCE = ("created", "wall_time_s", "sim_wall_time_s", "command")
 
 
@@ -141,11 +139,7 @@ def test_memory_outside_the_process_is_refused():
 # ---- on YADE -----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def guard(yade_available):
-    p = subprocess.run([PYTHON, os.path.join(HERE, "engine_scripts", "bond_view_guard.py")], env=engine_env("yade"),
-                       capture_output=True, text=True, timeout=600)
-    line = [l for l in p.stdout.splitlines() if l.startswith("RESULT ")]
-    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-2000:]
-    return json.loads(line[-1][7:])
+    return engine_script("bond_view_guard.py")
 
 
 def test_view_reads_what_the_attributes_read(guard):

@@ -1,25 +1,18 @@
 """The YADE scene as built from the model: bonds present and stress-free at t = 0, stiffnesses as
 the model says; interface forces zero until the wave reaches the specimen."""
 import json
-import os
-import subprocess
 
 import numpy as np
 import pytest
 
 from postprocess.schema import read_result
-from shpbkit.engines import PYTHON, engine_env
+from engine_script import engine_script
 
 pytestmark = pytest.mark.engine
-HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def test_bonds_present_and_stress_free(yade_available):
-    p = subprocess.run([PYTHON, os.path.join(HERE, "engine_scripts", "initial_state.py")], env=engine_env("yade"),
-                       capture_output=True, text=True, timeout=300)
-    line = [l for l in p.stdout.splitlines() if l.startswith("RESULT ")]
-    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-2000:]
-    r = json.loads(line[-1][7:])
+    r = engine_script("initial_state.py", timeout=300)
     assert r["all_real"] and r["n"] == 216 and r["ab"] == 144 and r["bd"] == 72
     # stress-free: below 1e-9 S_t (round-off of the gap lengths)
     assert r["max_fn"] <= 1e-9 * r["S_t"] and r["max_fs"] <= 1e-9 * r["S_t"]
