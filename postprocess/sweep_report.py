@@ -125,8 +125,6 @@ def summarize_sweep(runs: Sequence[Mapping], out: str, table: str, engine: str, 
     from .schema import read_result
     from .summary import UNITS as SUNITS, summarize
     per_run, analyses = [], {}
-    readable = [r for r in runs if r["status"] in ("ran", "skipped")]
-    post = dict(zip((id(r) for r in readable), pool_map(_postprocess_run, [r["result"] for r in readable], jobs)))
     for r in runs:
         row = {"line": r["line"], "description": r["description"], "status": r["status"], "key": r["key"],
                "result": os.path.relpath(r["result"], out) if r["status"] in ("ran", "skipped") else None,
@@ -134,7 +132,7 @@ def summarize_sweep(runs: Sequence[Mapping], out: str, table: str, engine: str, 
                "run_wall_s": round(r["wall"], 3) if r["status"] == "ran" else None,
                "message": r.get("message") or None, "params": dict(r["params"]), "rows": list(r.get("rows") or [])}
         if r["status"] in ("ran", "skipped"):
-            got = post[id(r)]
+            got = _postprocess_run(r["result"])
             if isinstance(got, str):      # a run the postprocessor cannot read is reported, not fatal
                 row["status"] = "unreadable"
                 row["message"] = f"postprocessing failed: {got}"
@@ -174,7 +172,7 @@ def summarize_sweep(runs: Sequence[Mapping], out: str, table: str, engine: str, 
             flat.append(f)
     flat.sort(key=lambda f: f["line"])
     columns = list(flat[0]) if flat else []
-    made = make_figures(out, view, analyses, keys, ref, jobs=jobs) if figures and view else {}
+    made = make_figures(out, view, analyses, keys, ref) if figures and view else {}
     doc = {"table": os.path.abspath(table), "engine": engine, "jobs": jobs, "cores": cores or os.cpu_count(),
            "wall_s": round(wall, 3),
            "ran": sum(r["status"] == "ran" for r in per_run), "skipped": sum(r["status"] == "skipped" for r in per_run),
@@ -258,8 +256,8 @@ def ensemble_table(ens: Sequence[Mapping], param_units: Mapping[str, str]):
 
 
 def _postprocess_run(path):
-    """One run's part of the summary (in a worker of :func:`pool_map`): (summary, wall time,
-    fracture pattern, analysis), or the error's text."""
+    """One run's part of the summary: (summary, wall time, fracture pattern, analysis), or the
+    error's text."""
     from .analysis import analyze
     from .schema import read_result
     from .summary import summarize
@@ -274,35 +272,8 @@ def _postprocess_run(path):
         return str(e) or type(e).__name__
 
 
-_POOL_TASKS: list = []
-
-
-def _pool_task(i):
-    fn, item = _POOL_TASKS[i]
-    return fn(item)
-
-
-def pool_map(fn, items, jobs=1):
-    """[fn(x) for x in items], in up to ``jobs`` forked worker processes (the postprocessing of a
-    sweep's runs and its figures: a few seconds each on one core); in this process when
-    ``jobs`` <= 1, there are fewer than two items, or the platform cannot fork.  ``fn`` must not
-    raise (it returns its error).  The workers open no port and write only what ``fn`` writes."""
-    import multiprocessing as mp
-    items = list(items)
-    jobs = min(int(jobs or 1), len(items), os.cpu_count() or 1)
-    if jobs <= 1 or "fork" not in mp.get_all_start_methods():
-        return [fn(x) for x in items]
-    global _POOL_TASKS
-    _POOL_TASKS = [(fn, x) for x in items]
-    try:
-        with mp.get_context("fork").Pool(jobs) as pool:
-            return pool.map(_pool_task, range(len(items)), chunksize=1)
-    finally:
-        _POOL_TASKS = []
-
-
 def _draw(task):
-    """One figure of :func:`make_figures` (in a worker): drawn and saved, or the FigureError's text."""
+    """One figure of :func:`make_figures`: drawn and saved, or the FigureError's text."""
     from . import figures as F
     fig_id, path, k, data, fixed = task
     try:
@@ -313,11 +284,9 @@ def _draw(task):
     return None
 
 
-def make_figures(out: str, rows: List[Dict], analyses: Dict, keys: Sequence[str], ref: Dict,
-                 jobs: int = 1) -> Dict[str, Dict]:
+def make_figures(out: str, rows: List[Dict], analyses: Dict, keys: Sequence[str], ref: Dict) -> Dict[str, Dict]:
     """Fig. 6 (E_kr and eta) and Fig. 7 (P1, P2 against deformation) for every swept parameter,
-    each over the runs where only that parameter differs from the reference (base) case; drawn in
-    up to ``jobs`` processes (:func:`pool_map`; the same files)."""
+    each over the runs where only that parameter differs from the reference (base) case."""
     tasks, meta = [], []
     for k in keys:
         s = series(rows, k, keys, ref)
@@ -333,7 +302,7 @@ def make_figures(out: str, rows: List[Dict], analyses: Dict, keys: Sequence[str]
                      ("Fig. 7" if k == "v0" else "Fig. 7 view") + f": P1 and P2 against specimen deformation, by {k}")
             meta.append((fname, {"key": k, "figure": fig_id, "title": title, "runs": [r["description"] for r in s]}))
     made = {}
-    for (fname, info), err in zip(meta, pool_map(_draw, tasks, jobs)):
+    for (fname, info), err in zip(meta, map(_draw, tasks)):
         made[fname] = {"key": info["key"], "figure": info["figure"], "error": err} if err else info
     return made
 

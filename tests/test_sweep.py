@@ -403,19 +403,3 @@ def test_duplicate_rows_keep_their_rows(tmp_path):
     assert shpb("report", str(out)).returncode == 0
     assert "again" in (out / "report" / "report.html").read_text()
 
-
-def _square_and_pid(x):
-    return x * x, os.getpid()
-
-
-def test_pool_map_is_the_serial_map_in_worker_processes():
-    """The sweep's postprocessing and figures (postprocess.sweep_report.pool_map): the same list as
-    the serial map, in order, computed in forked workers when jobs > 1; in this process otherwise."""
-    from postprocess.sweep_report import pool_map
-    items = list(range(7))
-    got = pool_map(_square_and_pid, items, jobs=2)
-    assert [v for v, _ in got] == [x * x for x in items]
-    if (os.cpu_count() or 1) > 1:
-        assert {pid for _, pid in got} - {os.getpid()}      # workers did the work
-    assert {pid for _, pid in pool_map(_square_and_pid, items, jobs=1)} == {os.getpid()}
-    assert pool_map(_square_and_pid, [], jobs=2) == []
